@@ -1,0 +1,134 @@
+"""What an experiment is: a named, runnable, checkable assignment (DESIGN.md table).
+
+An :class:`Experiment` says where the robot starts, for how long it runs,
+how its controller is designed (a pure ``build`` function of the design
+model and the user's options), what reference it follows and what "passing"
+means. :mod:`.registry` holds them; :mod:`.runner` runs one on a backend and
+returns the JSON object of the contract.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from ..control.base import Controller
+from ..params import RobotParams
+from ..sim.result import SimResult
+
+__all__ = ["Check", "DesignError", "Experiment", "Option", "parse_floats", "parse_poles"]
+
+
+class DesignError(ValueError):
+    """A design option that cannot be used (one line: what was wrong, what would be right)."""
+
+
+@dataclass(frozen=True)
+class Check:
+    """One spec check: ``value`` against ``limit``; ``passed`` says whether it was met."""
+
+    value: Any
+    limit: Any
+    passed: bool
+
+    def as_dict(self) -> dict:
+        """JSON form ``{value, limit, passed}``."""
+        return {"value": self.value, "limit": self.limit, "passed": bool(self.passed)}
+
+
+@dataclass(frozen=True)
+class Option:
+    """A design option an experiment accepts on the command line.
+
+    ``name`` is the flag without dashes (``poles``, ``Q``); ``parse`` turns
+    the typed string into a value (raising DesignError with a one-line reason).
+    """
+
+    name: str
+    help: str
+    parse: Callable[[str], Any] = str
+
+
+def parse_floats(text: str, *, n: int | None = None, what: str = "value") -> np.ndarray:
+    """Comma-separated floats, e.g. ``10,10,1,1`` (``n`` values if given)."""
+    try:
+        vals = np.array([float(v) for v in str(text).split(",") if v.strip() != ""])
+    except ValueError:
+        raise DesignError(f"{what} must be comma-separated numbers, e.g. 10,10,1,1; "
+                          f"got {text!r}") from None
+    if n is not None and vals.size != n:
+        raise DesignError(f"{what} needs {n} comma-separated numbers, got {vals.size} ({text!r})")
+    if not np.all(np.isfinite(vals)):
+        raise DesignError(f"{what} must be finite numbers, got {text!r}")
+    return vals
+
+
+def parse_poles(text: str, *, n: int = 4, what: str = "poles") -> np.ndarray:
+    """Comma-separated (complex) poles, e.g. ``-1.4+1.4j,-1.4-1.4j,-2,-3``."""
+    try:
+        vals = np.array([complex(v.strip().replace(" ", "").replace("i", "j"))
+                         for v in str(text).split(",") if v.strip()])
+    except ValueError:
+        raise DesignError(f"{what} must be comma-separated numbers (complex as -1.4+1.4j); "
+                          f"got {text!r}") from None
+    if vals.size != n:
+        raise DesignError(f"{what} needs {n} values, got {vals.size} ({text!r})")
+    return vals
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One assignment experiment.
+
+    Attributes
+    ----------
+    id : str
+        ``a1-passive`` … ``a6-adaptive``.
+    title, summary : str
+        For people: a short title and what the experiment shows.
+    assignment : int
+        Course assignment number (1-6).
+    kind : {"passive", "regulation", "tracking"}
+        Decides the standard checks (DESIGN.md): regulation runs need
+        t_converge ≤ 10 s with 1°, 5°/s; tracking ≤ 9 s with 2°, 10°/s.
+    x0 : tuple of 4 floats
+        Initial state, rad and rad/s.
+    duration : float
+        Run length, s.
+    build : callable
+        ``build(design_params, options) -> (controller, design)``: pure; ``design``
+        is JSON-ready (lists, floats) and says what was used.
+    reference : callable or None
+        ``reference(t) -> (q_d, dq_d, ddq_d)`` for tracking experiments.
+    expected_to_pass : bool
+        False for the experiments meant to fail (a5-nominal, a6-nominal).
+    options : tuple of Option
+        Design options the experiment accepts.
+    extra_checks, extra_metrics : callable or None
+        ``f(result, design) -> dict`` of more checks (name -> Check) or metrics
+        (name -> JSON value), beside the standard ones.
+    torque_bounds : (float, float)
+        |τ1|, |τ2| bounds, N·m (DESIGN.md: 20 and 10).
+    model_options : dict
+        Extra settings for the model backend (e.g. ``rtol``), not for sampled ones.
+    """
+
+    id: str
+    title: str
+    assignment: int
+    kind: Literal["passive", "regulation", "tracking"]
+    x0: tuple[float, float, float, float]
+    duration: float
+    build: Callable[[RobotParams, dict], tuple[Controller, dict]]
+    summary: str = ""
+    reference: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+    expected_to_pass: bool = True
+    options: tuple[Option, ...] = ()
+    extra_checks: Callable[[SimResult, dict], dict[str, Check]] | None = None
+    extra_metrics: Callable[[SimResult, dict], dict[str, Any]] | None = None
+    torque_bounds: tuple[float, float] = (20.0, 10.0)
+    model_options: dict = field(default_factory=dict)  # integrator settings on the model backend
+    tags: tuple[str, ...] = field(default_factory=tuple)

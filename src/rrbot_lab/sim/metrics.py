@@ -1,0 +1,67 @@
+"""Metrics every check uses (DESIGN.md, "Definitions used by every check")."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model.numeric import wrap
+from .result import SimResult
+
+__all__ = [
+    "REGULATION_TOL",
+    "TRACKING_TOL",
+    "chattering",
+    "max_abs_tau",
+    "rms_error_deg",
+    "t_converge",
+    "tracking_errors",
+]
+
+#: (position error, velocity error) tolerances, rad and rad/s: 1° and 5°/s
+REGULATION_TOL = (np.radians(1.0), np.radians(5.0))
+#: tracking experiments: 2° and 10°/s
+TRACKING_TOL = (np.radians(2.0), np.radians(10.0))
+
+
+def tracking_errors(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
+    """Errors e = wrap(q − q_d) (N, 2) rad and ė = q̇ − q̇_d (N, 2) rad/s.
+
+    Without a ``q_d`` signal the reference is the upward equilibrium (q_d = 0).
+    """
+    qd = result.signals.get("q_d", np.zeros_like(result.q))
+    dqd = result.signals.get("dq_d", np.zeros_like(result.dq))
+    return np.asarray(wrap(result.q - qd)), result.dq - dqd
+
+
+def t_converge(result: SimResult, tol: tuple[float, float]) -> float | None:
+    """Earliest time from which, until the end, ‖e‖∞ ≤ tol[0] and ‖ė‖∞ ≤ tol[1].
+
+    Returns None if the run never converges (or stopped early).
+    """
+    if not result.ok or len(result.t) == 0:
+        return None
+    e, de = tracking_errors(result)
+    inside = (np.max(np.abs(e), axis=1) <= tol[0]) & (np.max(np.abs(de), axis=1) <= tol[1])
+    if not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    return float(result.t[0] if outside.size == 0 else result.t[outside[-1] + 1])
+
+
+def max_abs_tau(result: SimResult) -> list[float]:
+    """Largest |τ1|, |τ2| over the whole run, N·m."""
+    return np.max(np.abs(result.u), axis=0).tolist() if len(result.u) else [0.0, 0.0]
+
+
+def rms_error_deg(result: SimResult) -> list[float]:
+    """RMS of wrap(q − q_d) per joint, degrees."""
+    e, _ = tracking_errors(result)
+    return np.degrees(np.sqrt(np.mean(e**2, axis=0))).tolist()
+
+
+def chattering(result: SimResult) -> float:
+    """Total variation of u per second, (N·m)/s summed over joints: a chattering measure."""
+    if len(result.t) < 2:
+        return 0.0
+    tv = np.sum(np.abs(np.diff(result.u, axis=0)))
+    return float(tv / (result.t[-1] - result.t[0]))
