@@ -7,6 +7,8 @@ PKGS=(python3-rospy python3-rosmaster python3-roslaunch python3-rostopic python3
       ros-core python3-genpy python3-std-msgs python3-sensor-msgs python3-std-srvs
       ros-std-msgs ros-sensor-msgs ros-geometry-msgs python3-rosgraph-msgs ros-rosgraph-msgs
       libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 chromium)
+# a Debian python3 needs python3-venv for `python3 -m venv`
+"${PYTHON:-python3}" -c "import ensurepip" >/dev/null 2>&1 || PKGS+=(python3-venv)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

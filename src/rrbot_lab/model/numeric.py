@@ -68,6 +68,16 @@ class RobotModel:
         """Joint accelerations (rad/s²) from scalar state and torques (allocation-free)."""
         return self._g.accel(q1, q2, dq1, dq2, u1, u2, self._p)
 
+    def inverse_scalar(self, q1: float, q2: float, dq1: float, dq2: float,
+                       ddq1: float, ddq2: float) -> tuple[float, float]:
+        """Torques (N·m) u = M q̈ + C q̇ + g + D q̇ from scalars (allocation-free)."""
+        return self._g.inverse(q1, q2, dq1, dq2, ddq1, ddq2, self._p)
+
+    def regressor_scalar(self, q1: float, q2: float, dq1: float, dq2: float,
+                         ddq1: float, ddq2: float) -> tuple[float, ...]:
+        """Regressor Y(q, q̇, q̈) row-major (10 floats) from scalars (allocation-free)."""
+        return self._g.regressor(q1, q2, dq1, dq2, ddq1, ddq2, self._p)
+
     # ----- array API ------------------------------------------------------------------------
     def M(self, q) -> np.ndarray:
         """Inertia matrix M(q), shape (2, 2), kg·m²."""

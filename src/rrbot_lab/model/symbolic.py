@@ -165,5 +165,7 @@ def derive() -> SymbolicModel:
     leftover = Y.free_symbols & {l1, r1, r2, m1, m2, I1, I2}
     if leftover:  # the derivation itself failed: this must never reach a user
         raise AssertionError(f"regressor still depends on {leftover}")
+    # T in its readable form ½ q̇ᵀ M q̇ (equal to the T above: M is its Hessian, T quadratic)
+    T = sp.expand((dq.T * M * dq)[0] / 2)
     return SymbolicModel(q=q, dq=dq, ddq=ddq, u=u, x=x, params=params, alpha=alpha, T=T, V=V,
                          M=M, C=C, G=G, D=D, f=f, Y=Y, alpha_def=alpha_def)

@@ -1,0 +1,298 @@
+"""The ``rrbot`` command: ``model``, ``run``, ``lab``, ``ros``, ``list``.
+
+With ``--json`` stdout carries exactly one JSON object; progress and logs go
+to stderr. Bad input is one line on stderr (``rrbot: error: …``), exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from .experiments.base import DesignError
+    from .experiments.registry import ExperimentNotFound
+    from .params import ParamsError
+    from .sim.backends import BackendError
+
+    return (ParamsError, DesignError, ExperimentNotFound, BackendError)
+
+
+def _design_flags() -> dict[str, str]:
+    """Every design option any experiment takes: flag name -> help."""
+    from .experiments.registry import all_experiments
+
+    flags: dict[str, str] = {}
+    for exp in all_experiments():
+        for opt in exp.options:
+            flags.setdefault(opt.name, f"{opt.help} ({exp.id}")
+            if exp.id not in flags[opt.name]:
+                flags[opt.name] += f", {exp.id}"
+    return {k: v + ")" for k, v in flags.items()}
+
+
+def _progress_bar(desc: str, enabled: bool):
+    """A tqdm bar on stderr over 0..1 (returns an update callable and a closer)."""
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=100, desc=desc, unit="%", file=sys.stderr, leave=False,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+
+    def update(frac: float) -> None:
+        bar.n = int(round(100 * frac))
+        bar.refresh()
+
+    return update, bar.close
+
+
+# ----- rrbot model -------------------------------------------------------------------------
+def cmd_model(args: argparse.Namespace) -> int:
+    """Print the symbolic model, equilibria, linearization and controllability."""
+    import numpy as np
+
+    from .model.analysis import controllability, equilibria, linearize, observability
+    from .model.numeric import RobotModel
+    from .params import get_params
+
+    params = get_params(args.params)
+    model = RobotModel(params)
+    eqs = equilibria(params)
+    A, B = linearize(model)
+    ctrb, rank, _ = controllability(A, B)
+    C_pos = np.hstack([np.eye(2), np.zeros((2, 2))])
+    obsv, orank, _ = observability(A, C_pos)
+    if args.json:
+        from .model.symbolic import derive
+
+        sym = derive()
+        out = {
+            "params": {k: v for k, v in params.as_dict().items()},
+            "alpha": list(params.alpha),
+            "equilibria": [{"q": e.q.tolist(), "name": e.name,
+                            "eigenvalues": [[float(v.real), float(v.imag)] for v in e.eigenvalues],
+                            "stability": e.stability} for e in eqs],
+            "A": A.tolist(),
+            "B": B.tolist(),
+            "controllable": ctrb,
+            "controllability_rank": rank,
+            "observable_from_positions": obsv,
+            "observability_rank": orank,
+            "latex": sym.as_latex(),
+        }
+        print(json.dumps(out))
+        return 0
+    from .model.symbolic import derive
+
+    sym = derive()
+    p = params.as_dict()
+    print(f"RRBot model, parameter set {params.name!r}:")
+    print("  " + ", ".join(f"{k}={v:g}" for k, v in p.items() if isinstance(v, float)))
+    print("\nSymbolic model (every parameter symbolic; b_1, b_2 are joint dampings):\n")
+    print(sym.as_text())
+    a = params.alpha
+    print("alpha (this set) = [" + ", ".join(f"{v:.6g}" for v in a) + "]\n")
+    print("Equilibria of f(x, 0) = 0 (dq = 0):")
+    for e in eqs:
+        ev = ", ".join(f"{v.real:+.4f}{v.imag:+.4f}j" if abs(v.imag) > 1e-12 else f"{v.real:+.4f}"
+                       for v in e.eigenvalues)
+        print(f"  q = ({np.degrees(e.q[0]):6.1f}°, {np.degrees(e.q[1]):6.1f}°)  {e.name:<24} "
+              f"eig: {ev}\n      -> {e.stability}")
+    np.set_printoptions(precision=4, suppress=True)
+    print("\nLinearization at the upward equilibrium:\nA =\n" + str(A) + "\nB =\n" + str(B))
+    print(f"\ncontrollable: {ctrb} (rank {rank} of 4); observable from positions "
+          f"y = [θ1, θ2]: {obsv} (rank {orank} of 4)")
+    return 0
+
+
+# ----- rrbot run ---------------------------------------------------------------------------
+def _options_from_args(args: argparse.Namespace, exp) -> dict:
+    from .experiments.base import DesignError
+
+    given = {name: getattr(args, f"opt_{name}") for name in _design_flags()
+             if getattr(args, f"opt_{name}", None) is not None}
+    accepted = {o.name: o for o in exp.options}
+    bad = sorted(set(given) - set(accepted))
+    if bad:
+        valid = ", ".join(f"--{o}" for o in accepted) or "none"
+        raise DesignError(f"{exp.id} does not take {', '.join('--' + b for b in bad)}; "
+                          f"its design options: {valid}")
+    return {k: accepted[k].parse(v) for k, v in given.items()}
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run one experiment on one backend; write CSV, JSON and figures."""
+    from .experiments.registry import get
+    from .experiments.runner import run_experiment
+    from .report.artifacts import write_run
+
+    exp = get(args.experiment)
+    options = _options_from_args(args, exp)
+    update, close = _progress_bar(f"{exp.id} [{args.backend}]",
+                                  not args.quiet and sys.stderr.isatty())
+    try:
+        outcome = run_experiment(
+            exp, backend=args.backend, params=args.params, options=options,
+            controller=args.controller, duration=args.duration, progress=update,
+            saturate=args.saturate, rate_hz=args.rate, noise_std=args.noise, seed=args.seed,
+        )
+    finally:
+        close()
+    write_run(outcome, args.out, figures=not args.no_figures)
+    if args.video:
+        from .report.video import VideoUnavailable, render_video
+
+        try:
+            paths = render_video(outcome.result, Path(args.out) / exp.id / f"{args.backend}-video")
+            outcome.report["artifacts"].extend(str(p) for p in paths)
+            from .report.artifacts import write_json
+
+            write_json(outcome.report, Path(args.out) / exp.id / f"{args.backend}.json")
+        except VideoUnavailable as exc:
+            print(f"rrbot: video skipped: {exc}", file=sys.stderr)
+    rep = outcome.report
+    if args.json:
+        print(json.dumps(rep))
+    else:
+        verdict = "PASS" if rep["passed"] else "FAIL"
+        expect = "" if rep["met_expectation"] else " (NOT as expected)"
+        if not rep["expected_to_pass"]:
+            expect = " (expected to fail: met)" if rep["met_expectation"] else expect
+        misses = [k for k, c in rep["checks"].items() if not c["passed"]]
+        tc = rep["t_converge_s"]
+        if exp.kind == "passive":
+            key = next(k for k in rep["checks"] if k.startswith("energy"))
+            figures = f"{key.replace('_', ' ')}: {rep['checks'][key]['value']:.3g}"
+        else:
+            figures = (f"t_converge={'never' if tc is None else f'{tc:.2f} s'}, "
+                       f"max|tau|=[{rep['max_abs_tau'][0]:.2f}, {rep['max_abs_tau'][1]:.2f}] N·m")
+        print(f"{exp.id} on {args.backend} ({rep['params']} design): {verdict}{expect}; "
+              + figures + (f"; missed: {', '.join(misses)}" if misses else "")
+              + f"; files in {Path(args.out) / exp.id}")
+    return 0 if rep["met_expectation"] else 1
+
+
+# ----- rrbot lab / list / ros --------------------------------------------------------------
+def cmd_lab(args: argparse.Namespace) -> int:
+    """Run every experiment on the chosen backends and write the report."""
+    from .report.lab import run_lab
+
+    backends = [b.strip() for b in args.backends.split(",") if b.strip()]
+    return run_lab(out=Path(args.out), backends=backends, video=args.video, jobs=args.jobs,
+                   progress=not args.quiet, only=args.only)
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    """List the experiments."""
+    from .experiments.registry import all_experiments
+
+    for e in all_experiments():
+        opts = " ".join(f"--{o.name}" for o in e.options)
+        exp = "" if e.expected_to_pass else "  [expected to fail]"
+        print(f"{e.id:<14} A{e.assignment}  {e.title}{exp}" + (f"   options: {opts}" if opts
+                                                                  else ""))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``rrbot``."""
+    from .experiments.registry import all_experiments
+    from .params import PRESETS
+    from .sim.backends import BACKENDS
+
+    parser = argparse.ArgumentParser(
+        prog="rrbot", description="rrbot-lab: a complete robot-control lab for the RRBot.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("model", help="print the symbolic model, equilibria and linearization")
+    p.add_argument("--params", default="course", help=f"parameter set: {', '.join(PRESETS)}")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.set_defaults(func=cmd_model)
+
+    ids = [e.id for e in all_experiments()]
+    p = sub.add_parser("run", help="run one experiment on one backend")
+    p.add_argument("experiment", help=f"one of: {', '.join(ids)}")
+    p.add_argument("--backend", default="model", help=f"one of: {', '.join(BACKENDS)}")
+    p.add_argument("--params", default="course",
+                   help="design model (and model-backend plant): course or gazebo")
+    p.add_argument("--out", default="rrbot-out", help="output folder (default rrbot-out)")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("--video", action="store_true", help="render MP4 and GIF (MuJoCo, offscreen)")
+    p.add_argument("--saturate", action="store_true",
+                   help="clip torques to the bounds (default: report violations, don't clip)")
+    p.add_argument("--rate", type=float, default=50.0,
+                   help="joint-state/control rate of sampled backends, Hz (default 50)")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="sensor noise std on the physics robot (rad; rad/s scaled)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--duration", type=float, default=None, help="override the run length, s")
+    p.add_argument("--controller", default=None,
+                   help="FILE.py:ClassName, your own controller (rrbot_lab.control.base)")
+    p.add_argument("--no-figures", action="store_true", help="skip figures (faster)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    for name, help_ in _design_flags().items():
+        p.add_argument(f"--{name}", dest=f"opt_{name}", default=None, help=help_)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("lab", help="run every experiment and write the lab report")
+    p.add_argument("--out", default="lab-out", help="output folder (default lab-out)")
+    p.add_argument("--backends", default="model,physics",
+                   help="comma-separated backends (default model,physics; add ros)")
+    p.add_argument("--video", action="store_true", help="also render videos (physics runs)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="parallel processes (default: all cores)")
+    p.add_argument("--only", default=None, help="comma-separated experiment ids (default all)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_lab)
+
+    p = sub.add_parser("list", help="list the experiments")
+    p.set_defaults(func=cmd_list)
+
+    try:
+        from .ros import node as ros_node
+    except ImportError:
+        ros_node = None
+    p = sub.add_parser("ros", help="serve the physics robot over ROS 1, like Gazebo")
+    if ros_node is not None and hasattr(ros_node, "add_arguments"):
+        ros_node.add_arguments(p)
+        p.set_defaults(func=lambda a: ros_node.run(a))
+    else:
+        p.set_defaults(func=lambda a: _no_ros())
+    return parser
+
+
+def _no_ros() -> int:
+    print("rrbot: error: ROS 1 (rospy) is not installed; see the README (make ros-deps)",
+          file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``rrbot``; returns the exit status."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    errors = _user_errors()
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        return int(args.func(args) or 0)
+    except errors as exc:
+        print(f"rrbot: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # e.g. `rrbot model | head`
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print("rrbot: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""RobotParams: presets, validation, the gazebo set computed from the URDF."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from rrbot_lab.params import ParamsError, RobotParams, course, from_urdf, gazebo, get_params
+
+
+def test_course_alpha_matches_design_reference():
+    # DESIGN.md reference values: α = [1.573, 0.45, 0.2865, 1.45, 0.45]
+    assert course().alpha == pytest.approx((1.573, 0.45, 0.2865, 1.45, 0.45), abs=1e-12)
+
+
+def test_gazebo_set_is_computed_from_the_urdf():
+    # rrbot.xacro: joint2 at height2 - 2·axel_offset = 0.9 m; com at height/2 - axel_offset;
+    # box inertia m/12 (w² + h²) with w = 0.1, h = 1; <dynamics damping="0.7"/>
+    p = gazebo()
+    assert p.l1 == pytest.approx(0.9, abs=1e-15)
+    assert p.r1 == pytest.approx(0.45) and p.r2 == pytest.approx(0.45)
+    assert p.m1 == 1.0 and p.m2 == 1.0
+    assert p.I1 == pytest.approx((0.1**2 + 1.0**2) / 12, rel=1e-15)
+    assert p.damping1 == 0.7 and p.damping2 == 0.7
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("m1", 0.0, "m1=0.0 must be > 0"),
+    ("I2", -0.1, "I2=-0.1 must be > 0"),
+    ("l1", float("nan"), "l1=nan must be a finite number"),
+    ("damping1", -1.0, "damping1=-1.0 must be >= 0"),
+    ("r1", 1.5, "beyond joint 2"),
+    ("r2", 1.5, "outside link 2"),
+])
+def test_bad_parameter_is_a_one_line_error_naming_the_field(field, value, message):
+    with pytest.raises(ParamsError) as exc:
+        course().with_(**{field: value})
+    assert message in str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+def test_unknown_field_and_set():
+    with pytest.raises(ParamsError, match="unknown parameter"):
+        course().with_(mass=2.0)
+    with pytest.raises(ParamsError, match="valid: course, gazebo"):
+        get_params("moon")
+
+
+def test_missing_and_malformed_urdf(tmp_path):
+    with pytest.raises(ParamsError, match="URDF not found"):
+        from_urdf(tmp_path / "nope.urdf")
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot><link name='a'>")
+    with pytest.raises(ParamsError, match="not well-formed XML"):
+        from_urdf(bad)
+    nojoint = tmp_path / "nojoint.urdf"
+    nojoint.write_text("<robot name='x'><link name='a'/></robot>")
+    with pytest.raises(ParamsError, match="joint 'joint1'"):
+        from_urdf(nojoint)
+
+
+def test_params_are_frozen():
+    p = course()
+    with pytest.raises(AttributeError):
+        p.m1 = 2.0  # type: ignore[misc]
+    assert isinstance(p, RobotParams) and math.isclose(p.g, 9.81)
