@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
-from importlib import resources
 from pathlib import Path
 
 __all__ = ["FUNCTIONS", "cache_dir", "generate_source", "load_source"]
@@ -40,17 +39,15 @@ def cache_dir() -> Path:
 
 
 def _source_hash() -> str:
-    """Hash of what determines the generated code: derivation, generator, SymPy version."""
-    h = hashlib.sha256()
-    pkg = resources.files("rrbot_lab.model")
-    for name in ("symbolic.py", "codegen.py"):
-        h.update((pkg / name).read_bytes())
-    try:
-        from importlib.metadata import version
+    """Hash of what determines the generated code: the derivation and the generator.
 
-        h.update(version("sympy").encode())
-    except Exception:  # noqa: BLE001 - sympy metadata missing: hash the sources only
-        pass
+    (SymPy's version changes only the form of the code, not its values; leaving it
+    out keeps a warm load from touching package metadata.)
+    """
+    h = hashlib.sha256()
+    here = Path(__file__).parent
+    for name in ("symbolic.py", "codegen.py"):
+        h.update((here / name).read_bytes())
     return h.hexdigest()[:16]
 
 

@@ -124,7 +124,7 @@ def derive() -> SymbolicModel:
     C = sp.zeros(n, n)
     for k in range(n):
         for j in range(n):
-            C[k, j] = sp.factor(sum(
+            C[k, j] = sp.expand(sum(
                 sp.Rational(1, 2) * (sp.diff(M[k, j], q[i]) + sp.diff(M[k, i], q[j])
                                      - sp.diff(M[i, j], q[k])) * dq[i]
                 for i in range(n)
@@ -134,7 +134,7 @@ def derive() -> SymbolicModel:
 
     # state space x' = f(x, u): q̈ = M⁻¹ (u − C q̇ − g − D q̇)
     u = sp.Matrix([tau1, tau2])
-    detM = sp.factor(sp.expand(sp.fu(sp.expand(M.det()))))
+    detM = sp.expand(M.det())
     qdd = (M.adjugate() * (u - C * dq - G - D * dq)) / detM
     x = sp.Matrix([t1, t2, dt1, dt2])
     f = sp.Matrix([dt1, dt2, qdd[0], qdd[1]])

@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..control.base import Controller
+from ..control.base import Controller, ZeroController
 from ..model.numeric import RobotModel
 from ..params import RobotParams
 from .ode import dopri45
@@ -90,7 +90,7 @@ def simulate_model(
             u2 = min(max(u2, -lim[1]), lim[1])
         return u1, u2
 
-    def rhs(t: float, s: list[float]) -> list[float]:
+    def _rhs(t: float, s: list[float]) -> list[float]:
         q1, q2, dq1, dq2 = s[0], s[1], s[2], s[3]
         x = np.array(s[:4])
         z = np.array(s[4:]) if nz else z0
@@ -102,6 +102,16 @@ def simulate_model(
         zd = controller.derivative(t, y, z, np.array([u1, u2]),
                                    np.array([a1, a2]) if needs_acc else None)
         return [dq1, dq2, a1, a2, *np.asarray(zd, dtype=float).tolist()]
+
+    passive = isinstance(controller, ZeroController) and \
+        type(controller).output is ZeroController.output and lim is None
+    if passive:
+        # passive robot: no controller in the loop, the generated dynamics alone
+        def rhs(t: float, s: list[float]) -> list[float]:
+            a1, a2 = accel(s[0], s[1], s[2], s[3], 0.0, 0.0)
+            return [s[2], s[3], a1, a2]
+    else:
+        rhs = _rhs
 
     n_samples = int(round(duration / sample_dt)) + 1
     t_eval = [i * sample_dt for i in range(n_samples)]
@@ -124,7 +134,8 @@ def simulate_model(
     t = np.array(sol.t)
     S = np.array(sol.y).reshape(len(t), 4 + nz)
     X, Z = S[:, :4], S[:, 4:]
-    U = np.array([torque(ti, xi, zi if nz else z0) for ti, xi, zi in zip(t, X, Z, strict=True)])
+    U = np.zeros((len(t), 2)) if passive else np.array(
+        [torque(ti, xi, zi if nz else z0) for ti, xi, zi in zip(t, X, Z, strict=True)])
     signals: dict[str, np.ndarray] = {}
     if nz:
         signals["z"] = Z
