@@ -20,19 +20,26 @@ def _plant(run) -> str:
 @register_figures("a1-passive")
 def energy_figure(exp_id, runs) -> dict[str, plt.Figure]:
     """Total energy T + V (J) of each run, computed with that run's plant parameters."""
-    fig, ax = plt.subplots(figsize=(7, 3.4), constrained_layout=True)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.6), constrained_layout=True)
     for backend, run in runs.items():
         r = run.result
         E = RobotModel(get_params(_plant(run))).total_energy(r.x)
         st = style(backend)
-        ax.plot(r.t, E, color=st["color"], ls=st["ls"], lw=st["lw"],
-                label=f"{st['label']} ({_plant(run)} parameters)")
-        if backend == "model" and np.ptp(E) < 1e-6 * max(abs(E[0]), 1.0):
-            ax.annotate(f"drift {np.max(np.abs(E - E[0])):.1e} J", (r.t[-1], E[-1]),
-                        ha="right", va="bottom", fontsize=8)
-    ax.set_xlabel("t [s]")
+        kw = {"color": st["color"], "ls": st["ls"], "lw": st["lw"]}
+        ax.plot(r.t, E, label=f"{st['label']} ({_plant(run)} parameters)", **kw)
+        ax2.plot(r.t, E - E[0], label=f"{st['label']}: max |ΔE| = "
+                 f"{np.max(np.abs(E - E[0])):.2g} J", **kw)
+    ax.ticklabel_format(useOffset=False)
+    lo, hi = ax.get_ylim()
+    if hi - lo < 1e-3 * max(abs(hi), 1.0):  # a conserved energy: show a flat line, not noise
+        mid = (hi + lo) / 2
+        ax.set_ylim(mid - 0.5, mid + 0.5)
     ax.set_ylabel("T + V [J]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(f"{exp_id}: total energy")
+    ax2.set_ylabel("E(t) − E(0) [J]")
+    ax2.set_title("energy change (integration error without damping)", fontsize=9)
+    for a_ in (ax, ax2):
+        a_.set_xlabel("t [s]")
+        a_.grid(alpha=0.3)
+        a_.legend(fontsize=8)
+    fig.suptitle(f"{exp_id}: total energy")
     return {"energy": fig}

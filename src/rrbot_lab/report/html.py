@@ -1,0 +1,321 @@
+"""The lab report: one self-contained ``index.html`` (figures embedded, readable offline)."""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..sim.result import atomic_write_text
+
+__all__ = ["write_index"]
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:1180px;
+margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
+h1{margin-bottom:.2em} h2{border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:2em}
+h3{margin-top:1.6em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.92em}
+td,th{border:1px solid #ccc;padding:.25em .6em;text-align:left;vertical-align:top}
+th{background:#f3f3f3}
+.pass{color:#0a7d28;font-weight:600}.fail{color:#c0152f;font-weight:600}
+.note{color:#555;font-size:.92em}
+pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.8em;line-height:1.15}
+img.fig{max-width:100%;border:1px solid #eee;margin:.4em 0}
+details{margin:.4em 0} summary{cursor:pointer;color:#245}
+.grid{display:grid;grid-template-columns:1fr 1fr;gap:.6em}
+code{background:#f3f3f3;padding:0 .2em}
+"""
+
+#: the causes of model-vs-robot gaps, said once, quantified in the a1 study
+_CAUSES = [
+    ("joint spacing", "the handouts' l1 = 1.0 m against the URDF's 0.9 m (joint2 sits at "
+     "height2 − 2·axel_offset)"),
+    ("joint damping", "none in the course model against 0.7 N·m·s/rad per joint in the URDF"),
+    ("sampling", "the controller runs at 50 Hz with the command held (zero-order hold), "
+     "not continuously inside the ODE"),
+    ("sensing", "no acceleration sensor on the robot: adaptive laws estimate q̈ from velocities"),
+    ("integrator", "MuJoCo's 1 ms fixed-step semi-implicit Euler against adaptive RK45"),
+    ("sensor links", "the camera and laser links add 2×10⁻⁵ kg to link 2 on the robot only"),
+]
+
+
+def _e(s) -> str:
+    return html.escape(str(s))
+
+
+def _img(path: str | Path, alt: str) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode()
+    return f'<img class="fig" alt="{_e(alt)}" src="data:image/png;base64,{data}">'
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list):
+        if v and all(isinstance(x, list) for x in v):
+            return "<br>".join("[" + ", ".join(_fmt(x) for x in row) + "]" for row in v)
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return _e(v)
+
+
+def _verdict(rep: dict) -> str:
+    ok = rep["passed"]
+    cls = "pass" if rep["met_expectation"] else "fail"
+    word = "PASS" if ok else "FAIL"
+    if not rep["expected_to_pass"]:
+        word += " (expected to fail)" if not ok else " (expected to fail, but passed)"
+    return f'<span class="{cls}">{word}</span>'
+
+
+def _summary_table(exps, backends, runs) -> str:
+    head = "".join(f"<th>{_e(b)}</th>" for b in backends)
+    rows = []
+    for e in exps:
+        cells = []
+        for b in backends:
+            r = runs[e.id].get(b)
+            if not r or not r["report"]:
+                err = r["error"] if r else "not run"
+                cells.append(f'<td class="fail">error: {_e(err)}</td>')
+                continue
+            rep = r["report"]
+            tc = rep.get("t_converge_s")
+            tau = rep["max_abs_tau"]
+            extra = "" if e.kind == "passive" else (
+                f"<br><span class='note'>t<sub>c</sub> = {_fmt(tc)} s, "
+                f"max|τ| = [{tau[0]:.1f}, {tau[1]:.1f}] N·m</span>")
+            cells.append(f"<td>{_verdict(rep)}{extra}</td>")
+        exp_note = "meets spec" if e.expected_to_pass else "meant to fail"
+        rows.append(f"<tr><td><a href='#{e.id}'>{_e(e.id)}</a></td><td>{_e(e.title)}</td>"
+                    f"<td>{exp_note}</td>{''.join(cells)}</tr>")
+    return (f"<table><tr><th>experiment</th><th>what</th><th>expected</th>{head}</tr>"
+            + "".join(rows) + "</table>")
+
+
+def _checks_table(exp, backends, runs) -> str:
+    names: list[str] = []
+    for b in backends:
+        r = runs[exp.id].get(b)
+        if r and r["report"]:
+            names += [k for k in r["report"]["checks"] if k not in names]
+    head = "".join(f"<th>{_e(b)}</th>" for b in backends)
+    rows = []
+    for n in names:
+        limit = None
+        cells = []
+        for b in backends:
+            r = runs[exp.id].get(b)
+            c = (r["report"]["checks"].get(n) if r and r["report"] else None)
+            if c is None:
+                cells.append("<td>—</td>")
+                continue
+            limit = c["limit"]
+            cls = "pass" if c["passed"] else "fail"
+            cells.append(f"<td class='{cls}'>{_fmt(c['value'])}</td>")
+        rows.append(f"<tr><td>{_e(n)}</td><td>{_fmt(limit)}</td>{''.join(cells)}</tr>")
+    return (f"<table><tr><th>check</th><th>limit</th>{head}</tr>" + "".join(rows) + "</table>")
+
+
+def _metrics_table(exp, backends, runs) -> str:
+    keys: list[str] = []
+    for b in backends:
+        r = runs[exp.id].get(b)
+        if r and r["report"]:
+            keys += [k for k in r["report"]["metrics"] if k not in keys]
+    if not keys:
+        return ""
+    head = "".join(f"<th>{_e(b)}</th>" for b in backends)
+    rows = []
+    for k in keys:
+        cells = []
+        for b in backends:
+            r = runs[exp.id].get(b)
+            v = r["report"]["metrics"].get(k) if r and r["report"] else None
+            if isinstance(v, list) and len(v) > 12:
+                v = f"({len(v)} values)"
+            cells.append(f"<td>{_fmt(v)}</td>")
+        rows.append(f"<tr><td>{_e(k)}</td>{''.join(cells)}</tr>")
+    return f"<table><tr><th>metric</th>{head}</tr>" + "".join(rows) + "</table>"
+
+
+def _design_block(exp, backends, runs) -> str:
+    for b in backends:
+        r = runs[exp.id].get(b)
+        if r and r["report"]:
+            d = r["report"]["design"]
+            rows = "".join(f"<tr><td>{_e(k)}</td><td>{_fmt(v)}</td></tr>" for k, v in d.items()
+                           if not (isinstance(v, list) and len(v) > 40))
+            return (f"<table><tr><th>design</th><th>value (design model: "
+                    f"{_e(r['report']['params'])} set)</th></tr>{rows}</table>")
+    return ""
+
+
+def _gap_notes(exp, runs) -> str:
+    m, p = runs[exp.id].get("model"), runs[exp.id].get("physics")
+    if not (m and p and m["report"] and p["report"]):
+        return ""
+    mr, pr = m["report"], p["report"]
+    lines = []
+    if exp.kind != "passive":
+        tcm, tcp = mr.get("t_converge_s"), pr.get("t_converge_s")
+        lines.append(f"convergence time: model {_fmt(tcm)} s, physics robot {_fmt(tcp)} s")
+        lines.append("max |τ|: model [" + ", ".join(f"{v:.2f}" for v in mr["max_abs_tau"])
+                     + "], physics [" + ", ".join(f"{v:.2f}" for v in pr["max_abs_tau"])
+                     + "] N·m")
+        rm, rp = mr["metrics"].get("rms_error_deg"), pr["metrics"].get("rms_error_deg")
+        if rm and rp:
+            lines.append(f"RMS error: model [{rm[0]:.2f}, {rm[1]:.2f}]°, physics "
+                         f"[{rp[0]:.2f}, {rp[1]:.2f}]°")
+    fm, fp = np.degrees(mr["final_state"][:2]), np.degrees(pr["final_state"][:2])
+    lines.append(f"final angles: model ({fm[0]:.1f}°, {fm[1]:.1f}°), physics "
+                 f"({fp[0]:.1f}°, {fp[1]:.1f}°)")
+    return ("<p><b>Model against robot.</b> " + "; ".join(_e(x) for x in lines)
+            + ". The differences come from the causes listed under "
+              "<a href='#causes'>Why model and robot differ</a>.</p>")
+
+
+def _equations(extras) -> str:
+    eq = extras.get("equations")
+    if not eq:
+        return ""
+    parts = []
+    names = {"T": "kinetic energy T", "V": "potential energy V", "M": "inertia matrix M(q)",
+             "C": "Coriolis matrix C(q, q̇) (Christoffel)", "g": "gravity vector g(q)",
+             "D": "damping D", "Y": "regressor Y(q, q̇, q̈)", "alpha": "base parameters α",
+             "f": "state space ẋ = f(x, u)"}
+    for k in ("M", "C", "g", "D", "Y", "alpha", "T", "V", "f"):
+        if k not in eq:
+            continue
+        body = f"<pre>{_e(eq[k]['text'])}</pre>"
+        tex = f"<details><summary>LaTeX</summary><pre>{_e(eq[k]['latex'])}</pre></details>"
+        block = f"<h4>{_e(names[k])}</h4>{body}{tex}"
+        if k in ("T", "V", "f"):
+            block = f"<details><summary>{_e(names[k])}</summary>{body}{tex}</details>"
+        parts.append(block)
+    return ("<p>Derived with SymPy from the Lagrangian (Euler–Lagrange equations), "
+            "symbolic in every parameter; rendered from the derivation, not retyped. "
+            "Manipulator form M q̈ + C q̇ + g + D q̇ = u, and Y α = M q̈ + C q̇ + g.</p>"
+            + "".join(parts))
+
+
+def _model_section() -> str:
+    from ..model.analysis import equilibria
+    from ..params import course, gazebo
+
+    rows = []
+    c, g = course(), gazebo()
+    for f in ("l1", "r1", "r2", "m1", "m2", "I1", "I2", "damping1", "damping2"):
+        rows.append(f"<tr><td>{f}</td><td>{getattr(c, f):.6g}</td>"
+                    f"<td>{getattr(g, f):.6g}</td></tr>")
+    ptab = ("<table><tr><th>parameter</th><th>course</th><th>gazebo (from the URDF)</th></tr>"
+            + "".join(rows) + "</table>")
+    erows = []
+    for e in equilibria("course"):
+        ev = ", ".join(f"{v.real:+.4f}{v.imag:+.4f}j" if abs(v.imag) > 1e-12
+                       else f"{v.real:+.4f}" for v in e.eigenvalues)
+        erows.append(f"<tr><td>({np.degrees(e.q[0]):.0f}°, {np.degrees(e.q[1]):.0f}°)</td>"
+                     f"<td>{_e(e.name)}</td><td>{_e(ev)}</td><td>{_e(e.stability)}</td></tr>")
+    etab = ("<table><tr><th>q</th><th>configuration</th><th>eigenvalues of A</th>"
+            "<th>stability</th></tr>" + "".join(erows) + "</table>")
+    return ptab + "<h4>Equilibria (course set, u = 0)</h4>" + etab
+
+
+def _discrepancy(extras) -> str:
+    d = (extras.get("discrepancy") or {}).get("discrepancy")
+    if not d:
+        err = (extras.get("discrepancy") or {}).get("error")
+        why = f": {_e(err)}" if err else ""
+        return f"<p class='note'>Discrepancy study not available{why}.</p>"
+    rows = []
+    cases = d.get("cases", d)
+    if isinstance(cases, dict):
+        for name, v in cases.items():
+            if not isinstance(v, dict):
+                continue
+            cells = "".join(f"<td>{_fmt(v.get(k))}</td>" for k in
+                            ("rms_gap_deg", "max_gap_deg", "t_gap_1deg_s"))
+            rows.append(f"<tr><td>{_e(name)}</td>{cells}</tr>")
+    table = ("<table><tr><th>model run (u = 0, from (30°, 45°))</th><th>RMS gap to robot [°]"
+             "</th><th>max gap [°]</th><th>first time gap > 1° [s]</th></tr>"
+             + "".join(rows) + "</table>") if rows else ""
+    note = d.get("note", "")
+    return table + (f"<p class='note'>{_e(note)}</p>" if note else "")
+
+
+def write_index(out: Path, *, exps, backends, runs, figures, extras, summary) -> Path:
+    """Write ``out/index.html`` and return its path."""
+    now = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
+    n_runs = len(summary["runs"])
+    n_ok = sum(1 for r in summary["runs"] if r["met_expectation"])
+    overall = ("<span class='pass'>every experiment met its expectation</span>"
+               if summary["all_met_expectation"] else
+               f"<span class='fail'>{len(summary['misses'])} miss(es)</span>")
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>",
+        f"<title>rrbot-lab report</title><style>{_CSS}</style></head><body>",
+        "<h1>RRBot robot-control lab report</h1>",
+        f"<p class='note'>Generated {now} by <code>rrbot lab</code>; backends: "
+        f"{', '.join(backends)}; {n_ok}/{n_runs} runs met their expectation in "
+        f"{summary['wall_time_s']:.1f} s. Overall: {overall}.</p>",
+        "<h2 id='summary'>Summary</h2>",
+        "<p>Spec (DESIGN.md): regulation runs last 15 s and must converge (‖e‖∞ ≤ 1°, "
+        "‖ė‖∞ ≤ 5°/s from then on) by 10 s; tracking runs last 12 s and must converge "
+        "(2°, 10°/s) by 9 s; |τ1| ≤ 20 N·m and |τ2| ≤ 10 N·m over the whole run. The "
+        "model backend simulates the course parameter set; the physics robot is MuJoCo "
+        "running the URDF.</p>",
+        _summary_table(exps, backends, runs),
+    ]
+    if summary["misses"]:
+        parts.append("<ul>" + "".join(f"<li class='fail'>{_e(m)}</li>"
+                                      for m in summary["misses"]) + "</ul>")
+    parts += ["<h2 id='model'>The model</h2>", _model_section(), _equations(extras)]
+    by_assignment: dict[int, list] = {}
+    for e in exps:
+        by_assignment.setdefault(e.assignment, []).append(e)
+    for a, group in sorted(by_assignment.items()):
+        parts.append(f"<h2 id='assignment-{a}'>Assignment {a}</h2>")
+        for e in group:
+            parts.append(f"<h3 id='{e.id}'>{_e(e.id)}: {_e(e.title)}</h3>")
+            if e.summary:
+                parts.append(f"<p>{_e(e.summary)}</p>")
+            parts.append(_design_block(e, backends, runs))
+            parts.append(_checks_table(e, backends, runs))
+            parts.append(_metrics_table(e, backends, runs))
+            parts.append(_gap_notes(e, runs))
+            f = figures.get(e.id, {})
+            for name, path in (f.get("figures") or {}).items():
+                parts.append(_img(path, f"{e.id} {name}"))
+            for v in f.get("videos") or []:
+                rel = Path(v).relative_to(out)
+                parts.append(f"<p>Video: <a href='{_e(rel)}'>{_e(rel)}</a></p>")
+            if f.get("note"):
+                parts.append(f"<p class='note'>{_e(f['note'])}</p>")
+            if e.id == "a1-passive":
+                parts.append("<h4>Model against robot, cause by cause</h4>")
+                parts.append(_discrepancy(extras))
+        for key in (f"compare-a{a}",):
+            f = figures.get(key)
+            if f:
+                parts.append(f"<h3>Comparison, assignment {a}</h3>")
+                for name, path in f["figures"].items():
+                    parts.append(_img(path, f"{key} {name}"))
+    parts.append("<h2 id='causes'>Why model and robot differ</h2><table><tr><th>cause</th>"
+                 "<th>what</th></tr>" + "".join(f"<tr><td>{_e(a)}</td><td>{_e(b)}</td></tr>"
+                                                 for a, b in _CAUSES) + "</table>")
+    parts.append("<h2>Data</h2><p>Every run's JSON object (the CLI contract) is in "
+                 "<code>summary.json</code>; trajectories as CSV in each experiment's folder.</p>"
+                 f"<details><summary>summary.json</summary><pre>"
+                 f"{_e(json.dumps({k: v for k, v in summary.items() if k != 'runs'}, indent=1))}"
+                 "</pre></details>")
+    parts.append("</body></html>")
+    return atomic_write_text(out / "index.html", "\n".join(parts))

@@ -1,0 +1,224 @@
+"""``rrbot lab``: every experiment on every chosen backend, in parallel, then the report.
+
+Phase 1 runs each (experiment, backend) pair in a process pool and writes its
+CSV and JSON as soon as it finishes (atomically, so an interrupted lab keeps
+everything already computed). Phase 2 draws each experiment's overlaid
+figures (and videos) in the pool. Phase 3 writes ``summary.json`` and the
+self-contained ``index.html``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+__all__ = ["run_lab"]
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def _run_task(exp_id: str, backend: str, out: str) -> dict:
+    """Phase 1 (in a worker): one run; returns its report and trajectory."""
+    from ..experiments.runner import run_experiment
+    from .artifacts import write_run
+
+    t0 = time.perf_counter()
+    try:
+        outcome = run_experiment(exp_id, backend=backend)
+        write_run(outcome, out, figures=False)
+        return {"exp": exp_id, "backend": backend, "report": outcome.report,
+                "result": outcome.result, "wall_s": time.perf_counter() - t0, "error": None}
+    except Exception as exc:  # noqa: BLE001 - one failed run must not lose the others
+        return {"exp": exp_id, "backend": backend, "report": None, "result": None,
+                "wall_s": time.perf_counter() - t0,
+                "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc()}
+
+
+def _outcomes(exp_id: str, runs: dict[str, dict]):
+    from ..experiments.registry import get
+    from ..experiments.runner import RunOutcome
+
+    exp = get(exp_id)
+    return {b: RunOutcome(experiment=exp, result=r["result"], design=r["report"]["design"],
+                          report=r["report"]) for b, r in runs.items() if r["report"]}
+
+
+def _figure_task(exp_id: str, runs: dict[str, dict], out: str, video: bool) -> dict:
+    """Phase 2 (in a worker): an experiment's figures, and its video if asked."""
+    from .artifacts import write_experiment_figures
+
+    t0 = time.perf_counter()
+    outcomes = _outcomes(exp_id, runs)
+    figs = {k: str(v) for k, v in write_experiment_figures(exp_id, outcomes, out).items()}
+    videos, note = [], None
+    if video:
+        from .video import VideoUnavailable, render_video
+
+        src = outcomes.get("physics") or outcomes.get("model")
+        try:
+            videos = [str(p) for p in render_video(src.result, Path(out) / exp_id / "video")]
+        except VideoUnavailable as exc:
+            note = f"video skipped: {exc}"
+    return {"exp": exp_id, "figures": figs, "videos": videos, "note": note,
+            "wall_s": time.perf_counter() - t0}
+
+
+def _compare_task(name: str, runs_by_exp: dict[str, dict[str, dict]], out: str) -> dict:
+    """Phase 2: a comparison figure across experiments (a5 trio, a6 pair)."""
+    from . import figures_tracking
+    from .artifacts import save_figure
+
+    t0 = time.perf_counter()
+    outcomes = {e: _outcomes(e, r) for e, r in runs_by_exp.items()}
+    fn = getattr(figures_tracking, f"compare_{name}")
+    figs = {k: str(save_figure(f, Path(out) / f"compare-{name}-{k}.png"))
+            for k, f in fn(outcomes).items()}
+    return {"compare": name, "figures": figs, "wall_s": time.perf_counter() - t0}
+
+
+def _discrepancy_task(out: str) -> dict:
+    """Phase 1: the a1 model-vs-robot discrepancy study (needs the physics robot)."""
+    t0 = time.perf_counter()
+    try:
+        from ..sim.discrepancy import passive_discrepancy
+
+        d = passive_discrepancy()
+        return {"discrepancy": d, "wall_s": time.perf_counter() - t0, "error": None}
+    except Exception as exc:  # noqa: BLE001
+        return {"discrepancy": None, "wall_s": time.perf_counter() - t0,
+                "error": f"{type(exc).__name__}: {exc}"}
+
+
+def _equations_task() -> dict:
+    """Phase 1: the symbolic model rendered for the report (text and LaTeX)."""
+    import sympy as sp
+
+    from ..model.symbolic import derive
+
+    s = derive()
+    eq = s.equations()
+    return {"equations": {k: {"text": sp.pretty(v, use_unicode=True, wrap_line=False),
+                              "latex": sp.latex(v)} for k, v in eq.items()}}
+
+
+def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 2,
+            progress: bool = True, only: str | None = None) -> int:
+    """Run the whole lab; return 0 if every experiment met its expectation.
+
+    Parameters
+    ----------
+    out : Path
+        Output folder: ``index.html``, ``summary.json``, one folder per experiment.
+    backends : list of str
+        Any of ``model``, ``physics``, ``ros``.
+    video : bool
+        Render a video of each experiment's physics run.
+    jobs : int
+        Worker processes.
+    only : str, optional
+        Comma-separated experiment ids (default: all).
+    """
+    from tqdm import tqdm
+
+    from ..experiments.registry import all_experiments, get
+    from ..sim.backends import BACKENDS, BackendError
+    from .artifacts import write_json
+    from .html import write_index
+
+    for b in backends:
+        if b not in BACKENDS:
+            raise BackendError(f"unknown backend {b!r}; valid: {', '.join(BACKENDS)}")
+    exps = [get(e.strip()) for e in only.split(",")] if only else all_experiments()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    runs: dict[str, dict[str, dict]] = {e.id: {} for e in exps}
+    extras: dict = {}
+    tasks = [(e.id, b) for e in exps for b in backends]
+    # sampled ROS runs need wall-clock time: start them first so they overlap the rest
+    tasks.sort(key=lambda eb: (eb[1] != "ros", eb[1] != "physics"))
+    n_compare = sum(1 for grp in (("a5-nominal", "a5-robust", "a5-robust-bl"),
+                                  ("a6-nominal", "a6-adaptive"))
+                    if all(g in runs for g in grp))
+    total = len(tasks) + 2 + len(exps) + n_compare
+    bar = tqdm(total=total, desc="rrbot lab", unit="task", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True)
+    misses: list[str] = []
+    with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_init_worker) as pool:
+        futs = {pool.submit(_run_task, e, b, str(out)): ("run", e, b) for e, b in tasks}
+        futs[pool.submit(_equations_task)] = ("equations", None, None)
+        if "physics" in backends and any(e.id == "a1-passive" for e in exps):
+            futs[pool.submit(_discrepancy_task, str(out))] = ("discrepancy", None, None)
+        else:
+            bar.update(1)
+        for fut in as_completed(futs):
+            kind, e, b = futs[fut]
+            res = fut.result()
+            if kind == "run":
+                runs[e][b] = res
+                bar.set_postfix_str(f"{e} [{b}] {res['wall_s']:.1f} s", refresh=False)
+                if res["error"]:
+                    misses.append(f"{e} on {b}: crashed: {res['error']}")
+            elif kind == "equations":
+                extras["equations"] = res["equations"]
+            else:
+                extras["discrepancy"] = res
+            bar.update(1)
+        # phase 2: figures per experiment, comparisons
+        futs2 = {pool.submit(_figure_task, e.id, runs[e.id], str(out), video): e.id
+                 for e in exps if any(r["report"] for r in runs[e.id].values())}
+        bar.update(len(exps) - len(futs2))
+        for name, grp in (("a5", ("a5-nominal", "a5-robust", "a5-robust-bl")),
+                          ("a6", ("a6-nominal", "a6-adaptive"))):
+            if all(g in runs for g in grp):
+                futs2[pool.submit(_compare_task, name, {g: runs[g] for g in grp},
+                                  str(out))] = f"compare-{name}"
+        figures: dict[str, dict] = {}
+        for fut in as_completed(futs2):
+            key = futs2[fut]
+            try:
+                figures[key] = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a broken figure must not lose the lab
+                figures[key] = {"figures": {}, "videos": [], "note": f"figures failed: {exc}"}
+            bar.update(1)
+    bar.close()
+    wall = time.perf_counter() - t_start
+    reports = [r["report"] for e in exps for b in backends
+               if (r := runs[e.id].get(b)) and r["report"]]
+    for rep in reports:
+        if not rep["met_expectation"]:
+            bad = [k for k, c in rep["checks"].items() if not c["passed"]]
+            why = ("expected to fail but met every check" if not rep["expected_to_pass"]
+                   else f"missed {', '.join(bad)}")
+            misses.append(f"{rep['experiment']} on {rep['backend']}: {why}")
+    timing = {f"{e.id}/{b}": round(runs[e.id][b]["wall_s"], 3)
+              for e in exps for b in backends if b in runs[e.id]}
+    summary = {
+        "backends": backends,
+        "experiments": [e.id for e in exps],
+        "all_met_expectation": not misses,
+        "misses": misses,
+        "wall_time_s": round(wall, 2),
+        "run_wall_time_s": timing,
+        "runs": reports,
+    }
+    if extras.get("discrepancy") and extras["discrepancy"].get("discrepancy"):
+        d = extras["discrepancy"]["discrepancy"]
+        summary["a1_discrepancy"] = {k: v for k, v in d.items() if k != "results"}
+    write_json(summary, out / "summary.json")
+    index = write_index(out, exps=exps, backends=backends, runs=runs, figures=figures,
+                        extras=extras, summary=summary)
+    n_ok = sum(1 for r in reports if r["met_expectation"])
+    print(f"rrbot lab: {n_ok}/{len(tasks)} runs met their expectation in {wall:.1f} s; "
+          f"report: {index}", file=sys.stderr)
+    for m in misses:
+        print(f"rrbot lab: MISS {m}", file=sys.stderr)
+    return 0 if not misses else 1

@@ -1,0 +1,102 @@
+"""The main job: `rrbot lab` runs every experiment and writes a report a browser shows.
+
+Runs the real lab once (model and physics backends) in a real subprocess and
+opens its report in a real headless Chromium (Debian's package).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rrbot_lab.experiments.registry import all_experiments
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lab")
+    p = subprocess.run([sys.executable, "-m", "rrbot_lab.cli", "lab", "--out", str(out),
+                        "--quiet"], capture_output=True, text=True, timeout=900)
+    return out, p
+
+
+def test_lab_exit_status_and_summary(lab):
+    out, p = lab
+    summary = json.loads((out / "summary.json").read_text())
+    ids = [e.id for e in all_experiments()]
+    assert summary["experiments"] == ids
+    assert len(summary["runs"]) == 2 * len(ids)  # model and physics
+    # exit status 0 exactly when every run met its expectation; one line per miss
+    misses = [r for r in summary["runs"] if not r["met_expectation"]]
+    assert (p.returncode == 0) == (not misses), p.stderr
+    assert p.stderr.count("MISS ") == len(summary["misses"])
+    for r in summary["runs"]:
+        assert {"experiment", "backend", "passed", "checks", "design", "artifacts"} <= set(r)
+        for a in r["artifacts"]:
+            assert Path(a).is_file()
+    for e in ids:
+        assert (out / e / "model.csv").is_file() and (out / e / "physics.csv").is_file()
+        assert (out / e / "states.png").is_file()
+
+
+def test_report_is_self_contained(lab):
+    out, _ = lab
+    html = (out / "index.html").read_text()
+    # offline: no external scripts, styles or images
+    assert not re.search(r"""(src|href)=["']https?://""", html)
+    for e in all_experiments():
+        assert f"id='{e.id}'" in html
+    assert html.count("data:image/png;base64,") >= 2 * len(all_experiments())
+
+
+def _require_browser():
+    if CHROMIUM is None:
+        if os.environ.get("RRBOT_REQUIRE_BROWSER") == "1":
+            pytest.fail("chromium is required here (RRBOT_REQUIRE_BROWSER=1) but not installed")
+        pytest.skip("chromium not installed (Debian package 'chromium'); report not opened")
+
+
+def test_report_opens_in_headless_chromium(lab, tmp_path):
+    _require_browser()
+    out, _ = lab
+    # the report plus a probe that logs how many images decoded, and under which section
+    probe = """<script>window.addEventListener('load', () => {
+      const imgs = [...document.images];
+      const ok = imgs.filter(i => i.complete && i.naturalWidth > 0);
+      const secs = [...document.querySelectorAll('h3[id]')].map(h => {
+        let n = 0, el = h.nextElementSibling;
+        while (el && el.tagName !== 'H3' && el.tagName !== 'H2') {
+          if (el.tagName === 'IMG' && el.naturalWidth > 0) n++;
+          el = el.nextElementSibling; }
+        return h.id + ':' + n; });
+      console.log('RRBOT_PROBE ' + ok.length + '/' + imgs.length + ' ' + secs.join(','));
+    });</script>"""
+    page = tmp_path / "index.html"
+    page.write_text((out / "index.html").read_text().replace("</body>", probe + "</body>"))
+    p = subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+         "--no-first-run", "--disable-background-networking", "--disable-component-update",
+         "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr",
+         "--v=0", "--virtual-time-budget=10000", f"--screenshot={tmp_path / 'shot.png'}",
+         "--window-size=1280,2000", page.as_uri()],
+        capture_output=True, text=True, timeout=120)
+    console = [ln for ln in p.stderr.splitlines() if ":CONSOLE" in ln]
+    probe_lines = [ln for ln in console if "RRBOT_PROBE" in ln]
+    errors = [ln for ln in console if "RRBOT_PROBE" not in ln]
+    assert not errors, errors
+    assert probe_lines, p.stderr[-2000:]
+    m = re.search(r"RRBOT_PROBE (\d+)/(\d+) (\S*)", probe_lines[0])
+    assert m and m.group(1) == m.group(2) and int(m.group(1)) > 0
+    per_section = dict(s.split(":") for s in m.group(3).split(",") if s)
+    for e in all_experiments():
+        assert int(per_section.get(e.id, 0)) >= 1, f"no figure shown for {e.id}"
+    assert (tmp_path / "shot.png").stat().st_size > 10_000
