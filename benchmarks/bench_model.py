@@ -66,9 +66,9 @@ def main() -> None:
         return solve_ivp(lambda t, x: naive_f(x, [0.0, 0.0]).ravel(), (0, 10), X0,
                          method="RK45", rtol=RTOL, atol=ATOL, t_eval=t_eval)
 
-    def ours():
+    def ours(compiled=True):
         return simulate_model(ZeroController(), params="course", x0=X0, duration=10.0,
-                              rtol=RTOL, atol=ATOL, max_step=np.inf)
+                              rtol=RTOL, atol=ATOL, max_step=np.inf, use_compiled=compiled)
 
     ref = simulate_model(ZeroController(), params="course", x0=X0, duration=10.0, rtol=1e-13,
                          atol=1e-15).x[-1]
@@ -83,12 +83,16 @@ def main() -> None:
 
     t_naive, r_naive = best(naive)
     t_ours, r_ours = best(ours)
+    t_py, r_py = best(lambda: ours(False))
     err_naive = np.max(np.abs(r_naive.y[:, -1] - ref))
     err_ours = np.max(np.abs(r_ours.x[-1] - ref))
     print(f"passive 10 s, naive lambdify + solve_ivp RK45: {t_naive * 1e3:7.1f} ms  "
           f"final-state error {err_naive:.2e}  ({r_naive.nfev} evaluations)")
-    print(f"passive 10 s, rrbot model backend (DP45):      {t_ours * 1e3:7.1f} ms  "
+    print(f"passive 10 s, rrbot model backend (DP45, C):   {t_ours * 1e3:7.1f} ms  "
           f"final-state error {err_ours:.2e}  ({r_ours.meta['n_evals']} evaluations)")
+    err_py = np.max(np.abs(r_py.x[-1] - ref))
+    print(f"passive 10 s, same method in pure Python:      {t_py * 1e3:7.1f} ms  "
+          f"final-state error {err_py:.2e}  ({r_py.meta['n_evals']} evaluations)")
     print(f"speed-up: {t_naive / t_ours:.1f}x   target >= 10x at equal accuracy")
 
 

@@ -107,7 +107,27 @@ def generate_source() -> str:
             lines.append(f"    {sym} = {printer.doprint(val)}")
         lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)},)")
         lines.append("")
+        if name == "accel":
+            c_accel = _c_function(sp, reps, reduced)
+    lines.append("# the same accelerations as C, for the compiled passive integrator (ckernel.py)")
+    lines.append(f"C_ACCEL = {c_accel!r}")
+    lines.append("")
     return "\n".join(lines)
+
+
+def _c_function(sp, reps, reduced) -> str:
+    """C source of ``accel`` from its common-subexpression form (same expressions)."""
+    from sympy.printing.c import C99CodePrinter
+
+    from .symbolic import PARAM_NAMES
+
+    cp = C99CodePrinter()
+    body = [f"    const double {n} = p[{i}];" for i, n in enumerate(PARAM_NAMES)]
+    body += [f"    const double {sym} = {cp.doprint(val)};" for sym, val in reps]
+    body += [f"    out[{i}] = {cp.doprint(e)};" for i, e in enumerate(reduced)]
+    return ("static inline void accel(double q1, double q2, double dq1, double dq2, "
+            "double u1, double u2, const double *p, double *out) {\n"
+            + "\n".join(body) + "\n}\n")
 
 
 def load_source() -> tuple[str, Path]:

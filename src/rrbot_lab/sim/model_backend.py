@@ -42,6 +42,7 @@ def simulate_model(
     torque_limit: tuple[float, float] | None = None,
     reference: Callable[[float], tuple] | None = None,
     progress: Callable[[float], None] | None = None,
+    use_compiled: bool = True,
 ) -> SimResult:
     """Simulate the model ``M q̈ + C q̇ + g + D q̇ = u`` under ``controller``.
 
@@ -66,6 +67,9 @@ def simulate_model(
         ``reference(t) -> (q_d, dq_d, ddq_d)`` logged as signals ``q_d``, ``dq_d``.
     progress : callable, optional
         Called with the fraction done (0…1) after accepted steps.
+    use_compiled : bool
+        For the passive robot (``ZeroController``), use the compiled kernel
+        (:mod:`rrbot_lab.model.ckernel`) when a C compiler is available.
 
     Returns
     -------
@@ -127,12 +131,24 @@ def simulate_model(
         return None
 
     s0 = [*np.asarray(x0, dtype=float).tolist(), *z0.tolist()]
-    sol = dopri45(rhs, (0.0, duration), s0, t_eval, rtol=rtol, atol=atol, max_step=max_step,
-                  stop=stop)
+    compiled = None
+    if passive and use_compiled:
+        # no controller in the loop: the compiled kernel (same method, same expressions)
+        from ..model.ckernel import integrate_constant_torque
+
+        compiled = integrate_constant_torque(model._p, (0.0, 0.0), s0, np.array(t_eval),
+                                             rtol=rtol, atol=atol, max_step=max_step,
+                                             limit=DIVERGENCE_LIMIT)
+    if compiled is not None:
+        t, S, status, stats = compiled
+    else:
+        sol = dopri45(rhs, (0.0, duration), s0, t_eval, rtol=rtol, atol=atol,
+                      max_step=max_step, stop=stop)
+        t, status = np.array(sol.t), sol.status
+        S = np.array(sol.y).reshape(len(t), 4 + nz)
+        stats = {"n_steps": sol.n_steps, "n_rejected": sol.n_rejected, "n_evals": sol.n_evals}
     if progress is not None:
         progress(1.0)
-    t = np.array(sol.t)
-    S = np.array(sol.y).reshape(len(t), 4 + nz)
     X, Z = S[:, :4], S[:, 4:]
     U = np.zeros((len(t), 2)) if passive else np.array(
         [torque(ti, xi, zi if nz else z0) for ti, xi, zi in zip(t, X, Z, strict=True)])
@@ -148,6 +164,6 @@ def simulate_model(
     for key in logged[0] if logged else {}:
         signals[key] = np.array([e[key] for e in logged])
     return SimResult(t=t, x=X, u=U.reshape(len(t), 2), backend="model", plant=model.params.name,
-                     signals=signals, status=sol.status,
-                     meta={"n_steps": sol.n_steps, "n_rejected": sol.n_rejected,
-                           "n_evals": sol.n_evals, "rtol": rtol, "atol": atol})
+                     signals=signals, status=status,
+                     meta={**stats, "rtol": rtol, "atol": atol,
+                           "integrator": "dp45-c" if compiled is not None else "dp45"})
