@@ -93,6 +93,10 @@ def cmd_model(args: argparse.Namespace) -> int:
     from .model.symbolic import derive
 
     sym = derive()
+    if args.latex:
+        for name, tex in sym.as_latex().items():
+            print(f"% {name}\n{name} = {tex}\n")
+        return 0
     p = params.as_dict()
     print(f"RRBot model, parameter set {params.name!r}:")
     print("  " + ", ".join(f"{k}={v:g}" for k, v in p.items() if isinstance(v, float)))
@@ -215,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("model", help="print the symbolic model, equilibria and linearization")
     p.add_argument("--params", default="course", help=f"parameter set: {', '.join(PRESETS)}")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("--latex", action="store_true", help="print the equations as LaTeX")
     p.set_defaults(func=cmd_model)
 
     ids = [e.id for e in all_experiments()]
