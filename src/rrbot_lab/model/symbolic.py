@@ -86,7 +86,12 @@ class SymbolicModel:
 
     def as_latex(self) -> dict[str, str]:
         """Each result as a LaTeX string (for reports)."""
-        return {name: sp.latex(expr) for name, expr in self.equations().items()}
+        names = {}
+        for i in (0, 1):
+            names[self.dq[i]] = rf"\dot{{\theta}}_{{{i + 1}}}"
+            names[self.ddq[i]] = rf"\ddot{{\theta}}_{{{i + 1}}}"
+        return {name: sp.latex(expr, symbol_names=names)
+                for name, expr in self.equations().items()}
 
 
 def derive() -> SymbolicModel:
