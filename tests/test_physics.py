@@ -346,11 +346,12 @@ def test_noise_reproducible_by_seed_and_of_the_stated_size():
 
 def test_divergence_stops_the_run():
     class Blow(Controller):
+        # q̈ ~ 1e7 rad/s²: |q̇| > 1e4 rad/s within a sample, below MuJoCo's own 1e10 alarm
         def output(self, t, y, z):
-            return np.array([1e9, 0.0])
+            return np.array([1e6, 0.0])
 
     r = simulate_physics(Blow(), x0=np.zeros(4), duration=5.0)
-    assert r.status.startswith("diverged at t=") and len(r.t) < 10
+    assert r.status == "diverged at t=0.020 s (|state| > 10000)" and len(r.t) == 1
     assert np.isfinite(r.x).all()
 
     class NaNCtrl(Controller):
