@@ -346,12 +346,14 @@ def test_noise_reproducible_by_seed_and_of_the_stated_size():
 
 def test_divergence_stops_the_run():
     class Blow(Controller):
-        # q̈ ~ 1e7 rad/s²: |q̇| > 1e4 rad/s within a sample, below MuJoCo's own 1e10 alarm
+        # q̈ ~ 1e5 rad/s²: |q̇| > 1e4 rad/s within 0.1 s; checked every 1 ms, the run stops
+        # before MuJoCo's own 1e10 alarm (which would write MUJOCO_LOG.TXT)
         def output(self, t, y, z):
-            return np.array([1e6, 0.0])
+            return np.array([1e4, 0.0])
 
-    r = simulate_physics(Blow(), x0=np.zeros(4), duration=5.0)
-    assert r.status == "diverged at t=0.020 s (|state| > 10000)" and len(r.t) == 1
+    r = simulate_physics(Blow(), x0=np.zeros(4), duration=5.0, rate_hz=1000.0)
+    assert r.status.startswith("diverged at t=0.") and r.status.endswith("(|state| > 10000)")
+    assert 20 <= len(r.t) <= 100 and np.abs(r.x).max() <= 1e4
     assert np.isfinite(r.x).all()
 
     class NaNCtrl(Controller):
