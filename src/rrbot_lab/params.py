@@ -10,8 +10,9 @@ The two presets are the ones DESIGN.md names:
 The planar model only sees the two moving arm links (``link2`` and ``link3`` of
 the URDF). The camera and laser links fixed to ``link3`` weigh 1e-5 kg each;
 they are part of the physics robot but are left out of the ``gazebo`` set (their
-effect on any torque is below 2e-5 kg · 9.81 m/s² · 1 m ≈ 2e-4 N·m, see
-``tests/test_params.py``).
+effect on a gravity torque is below 2e-5 kg · 9.81 m/s² · R, R the lever arm to
+the laser: ≈ 3.7e-4 N·m at joint 1 (R = 1.875 m), 1.9e-4 N·m at joint 2
+(R = 0.975 m); checked against MuJoCo in ``tests/test_physics.py``).
 """
 
 from __future__ import annotations
