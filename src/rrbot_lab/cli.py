@@ -59,7 +59,13 @@ def cmd_model(args: argparse.Namespace) -> int:
     """Print the symbolic model, equilibria, linearization and controllability."""
     import numpy as np
 
-    from .model.analysis import controllability, equilibria, linearize, observability
+    from .model.analysis import (
+        controllability,
+        equilibria,
+        format_eigenvalues,
+        linearize,
+        observability,
+    )
     from .model.numeric import RobotModel
     from .params import get_params
 
@@ -106,8 +112,7 @@ def cmd_model(args: argparse.Namespace) -> int:
     print("alpha (this set) = [" + ", ".join(f"{v:.6g}" for v in a) + "]\n")
     print("Equilibria of f(x, 0) = 0 (dq = 0):")
     for e in eqs:
-        ev = ", ".join(f"{v.real:+.4f}{v.imag:+.4f}j" if abs(v.imag) > 1e-12 else f"{v.real:+.4f}"
-                       for v in e.eigenvalues)
+        ev = format_eigenvalues(e.eigenvalues)
         print(f"  q = ({np.degrees(e.q[0]):6.1f}°, {np.degrees(e.q[1]):6.1f}°)  {e.name:<24} "
               f"eig: {ev}\n      -> {e.stability}")
     np.set_printoptions(precision=4, suppress=True)

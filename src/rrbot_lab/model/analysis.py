@@ -17,6 +17,7 @@ from .numeric import RobotModel, wrap
 
 __all__ = [
     "Equilibrium",
+    "format_eigenvalues",
     "classify",
     "controllability",
     "equilibria",
@@ -57,6 +58,28 @@ class Equilibrium:
         return {(True, True): "upward", (False, False): "downward",
                 (True, False): "link 1 up, link 2 down",
                 (False, True): "link 1 down, link 2 up"}[(up1, up2)]
+
+
+def format_eigenvalues(ev: np.ndarray, *, digits: int = 4) -> str:
+    """Eigenvalues for people: ``-7.1676, ±2.7129j, -1.4311 ± 4.6308j`` (pairs merged)."""
+    out, used = [], set()
+    vals = list(np.asarray(ev, dtype=complex))
+    for i, v in enumerate(vals):
+        if i in used:
+            continue
+        re = 0.0 if abs(v.real) < 10 ** -(digits + 2) else v.real
+        if abs(v.imag) < 10 ** -(digits + 2):
+            out.append(f"{re:.{digits}f}")
+            continue
+        j = next((k for k in range(i + 1, len(vals)) if k not in used
+                  and abs(vals[k] - v.conjugate()) < 1e-9), None)
+        if j is not None:
+            used.add(j)
+        im = abs(v.imag)
+        sign = "±" if j is not None else ("+" if v.imag > 0 else "−")
+        imag = f"{im:.{digits}f}j"
+        out.append(f"{sign}{imag}" if re == 0 else f"{re:.{digits}f} {sign} {imag}")
+    return ", ".join(out)
 
 
 def linearize(model: RobotModel, x: np.ndarray | None = None,

@@ -43,3 +43,27 @@ def energy_figure(exp_id, runs) -> dict[str, plt.Figure]:
         a_.legend(fontsize=8)
     fig.suptitle(f"{exp_id}: total energy")
     return {"energy": fig}
+
+
+def discrepancy_figure(d: dict) -> plt.Figure:
+    """θ1, θ2 of the physics robot against the course model with each URDF fact added.
+
+    ``d`` is :func:`rrbot_lab.sim.discrepancy.passive_discrepancy`'s result.
+    """
+    res = d["results"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharex=True, constrained_layout=True)
+    names = [n for n in d["causes"] if n in res]
+    colors = plt.cm.viridis(np.linspace(0, 0.85, len(names)))
+    for i, ax in enumerate(axes):
+        phys = res["physics"]
+        ax.plot(phys.t, np.degrees(phys.q[:, i]), color="#d62728", lw=2.4, alpha=0.6,
+                label="physics robot (MuJoCo, URDF)")
+        for name, c in zip(names, colors, strict=True):
+            r = res[name]
+            ax.plot(r.t, np.degrees(r.q[:, i]), color=c, lw=1.0, label=f"model: {name}")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(f"θ{i + 1} [deg]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle("a1-passive: model against robot, one URDF fact at a time")
+    return fig

@@ -208,7 +208,7 @@ def _equations(extras) -> str:
 
 
 def _model_section() -> str:
-    from ..model.analysis import equilibria
+    from ..model.analysis import equilibria, format_eigenvalues
     from ..params import course, gazebo
 
     rows = []
@@ -220,8 +220,7 @@ def _model_section() -> str:
             + "".join(rows) + "</table>")
     erows = []
     for e in equilibria("course"):
-        ev = ", ".join(f"{v.real:+.4f}{v.imag:+.4f}j" if abs(v.imag) > 1e-12
-                       else f"{v.real:+.4f}" for v in e.eigenvalues)
+        ev = format_eigenvalues(e.eigenvalues)
         erows.append(f"<tr><td>({np.degrees(e.q[0]):.0f}°, {np.degrees(e.q[1]):.0f}°)</td>"
                      f"<td>{_e(e.name)}</td><td>{_e(ev)}</td><td>{_e(e.stability)}</td></tr>")
     etab = ("<table><tr><th>q</th><th>configuration</th><th>eigenvalues of A</th>"
@@ -235,20 +234,30 @@ def _discrepancy(extras) -> str:
         err = (extras.get("discrepancy") or {}).get("error")
         why = f": {_e(err)}" if err else ""
         return f"<p class='note'>Discrepancy study not available{why}.</p>"
-    rows = []
-    cases = d.get("cases", d)
-    if isinstance(cases, dict):
-        for name, v in cases.items():
-            if not isinstance(v, dict):
-                continue
-            cells = "".join(f"<td>{_fmt(v.get(k))}</td>" for k in
-                            ("rms_gap_deg", "max_gap_deg", "t_gap_1deg_s"))
-            rows.append(f"<tr><td>{_e(name)}</td>{cells}</tr>")
-    table = ("<table><tr><th>model run (u = 0, from (30°, 45°))</th><th>RMS gap to robot [°]"
-             "</th><th>max gap [°]</th><th>first time gap > 1° [s]</th></tr>"
-             + "".join(rows) + "</table>") if rows else ""
-    note = d.get("note", "")
-    return table + (f"<p class='note'>{_e(note)}</p>" if note else "")
+    def row(name, g):
+        return (f"<tr><td>{_e(name)}</td><td>{_fmt(g.get('rms_deg'))}</td>"
+                f"<td>{_fmt(g.get('max_deg'))}</td><td>{_fmt(g.get('t_exceeds_1deg_s'))}</td></tr>")
+
+    rows = [row(f"model: {name}", g) for name, g in d.get("causes", {}).items()]
+    if d.get("integrator"):
+        rows.append(row("model: gazebo, against the robot stepped with RK4", d["integrator"]))
+    if d.get("undamped"):
+        rows.append(row("undamped model against an undamped robot (chaos)", d["undamped"]))
+    table = ("<table><tr><th>comparison (u = 0, from (30°, 45°))</th><th>RMS gap [°]</th>"
+             "<th>max gap [°]</th><th>gap first above 1° at [s]</th></tr>"
+             + "".join(rows) + "</table>")
+    g = d.get("growth", {})
+    note = []
+    if g.get("undamped"):
+        note.append(f"An undamped arm is chaotic: a 1e-9 rad difference grows like e^(λt) with "
+                    f"λ ≈ {g['undamped']['lambda_per_s']:.2f} 1/s, so any two simulators part "
+                    "within a few swings; the energy check, not the trajectory, is the test.")
+    if g.get("damped"):
+        note.append(f"With the URDF's damping the flow contracts (λ ≈ "
+                    f"{g['damped']['lambda_per_s']:.2f} 1/s): model (gazebo set) and robot agree "
+                    f"for {d.get('agreement_s', 0):.1f} s of {d.get('duration', 0):.0f} s.")
+    fig = _img(d["figure"], "a1 discrepancy") if d.get("figure") else ""
+    return table + "".join(f"<p class='note'>{_e(n)}</p>" for n in note) + fig
 
 
 def write_index(out: Path, *, exps, backends, runs, figures, extras, summary) -> Path:

@@ -79,7 +79,7 @@ def _compare_task(name: str, runs_by_exp: dict[str, dict[str, dict]], out: str) 
     t0 = time.perf_counter()
     outcomes = {e: _outcomes(e, r) for e, r in runs_by_exp.items()}
     fn = getattr(figures_tracking, f"compare_{name}")
-    figs = {k: str(save_figure(f, Path(out) / f"compare-{name}-{k}.png"))
+    figs = {k: str(save_figure(f, Path(out) / "compare" / f"{name}-{k}.png"))
             for k, f in fn(outcomes).items()}
     return {"compare": name, "figures": figs, "wall_s": time.perf_counter() - t0}
 
@@ -89,8 +89,13 @@ def _discrepancy_task(out: str) -> dict:
     t0 = time.perf_counter()
     try:
         from ..sim.discrepancy import passive_discrepancy
+        from .artifacts import save_figure
+        from .figures_passive import discrepancy_figure
 
         d = passive_discrepancy()
+        fig = save_figure(discrepancy_figure(d), Path(out) / "a1-passive" / "discrepancy.png")
+        d = {k: v for k, v in d.items() if k != "results"}
+        d["figure"] = str(fig)
         return {"discrepancy": d, "wall_s": time.perf_counter() - t0, "error": None}
     except Exception as exc:  # noqa: BLE001
         return {"discrepancy": None, "wall_s": time.perf_counter() - t0,
@@ -212,7 +217,7 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
     }
     if extras.get("discrepancy") and extras["discrepancy"].get("discrepancy"):
         d = extras["discrepancy"]["discrepancy"]
-        summary["a1_discrepancy"] = {k: v for k, v in d.items() if k != "results"}
+        summary["a1_discrepancy"] = {k: v for k, v in d.items() if k != "figure"}
     write_json(summary, out / "summary.json")
     index = write_index(out, exps=exps, backends=backends, runs=runs, figures=figures,
                         extras=extras, summary=summary)
