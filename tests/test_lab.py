@@ -94,7 +94,7 @@ def test_report_opens_in_headless_chromium(lab, tmp_path):
     errors = [ln for ln in console if "RRBOT_PROBE" not in ln]
     assert not errors, errors
     assert probe_lines, p.stderr[-2000:]
-    m = re.search(r"RRBOT_PROBE (\d+)/(\d+) (\S*)", probe_lines[0])
+    m = re.search(r"RRBOT_PROBE (\d+)/(\d+) ([\w:,\-]*)", probe_lines[0])
     assert m and m.group(1) == m.group(2) and int(m.group(1)) > 0
     per_section = dict(s.split(":") for s in m.group(3).split(",") if s)
     for e in all_experiments():

@@ -18,7 +18,6 @@ import pytest
 from rrbot_lab.experiments.base import DesignError
 from rrbot_lab.experiments.registry import get
 from rrbot_lab.experiments.runner import run_experiment
-from rrbot_lab.params import gazebo
 from rrbot_lab.report import figures_tracking
 from rrbot_lab.report.figures import figures_for
 
@@ -80,17 +79,19 @@ def test_default_runs_meet_expectations(runs, exp_id, backend):
 
 
 def test_a4_fl_on_the_physics_robot(runs):
+    # a4-fl assumes the exact model: on the robot it is designed with the URDF's own set and
+    # tracks at once (measured 1.30 s).
+    rep = runs[0]["a4-fl", "physics"].report
+    assert rep["params"] == "gazebo" and rep["passed"] and rep["t_converge_s"] < 2.0
     # The course design model (l1 = 1 m, no damping) is not the URDF robot (l1 = 0.9 m,
     # damping 0.7 N·m·s/rad; DESIGN.md "Two parameter sets"). Computed torque with it leaves
     # an acceleration mismatch that kp = 12 1/s² turns into a ~12° error on joint 2 at
     # t ≈ 7 s: it converges only at 10.86 s (measured) and misses the 9 s deadline.
-    rep = runs[0]["a4-fl", "physics"].report
-    assert not rep["passed"]
-    assert 10.0 < rep["t_converge_s"] < 11.5
-    assert rep["checks"]["max_abs_tau1"]["passed"] and rep["checks"]["max_abs_tau2"]["passed"]
-    # designed with the robot's own parameters (computed from the URDF) it tracks at once
-    exact = run_experiment("a4-fl", backend="physics", params=gazebo()).report
-    assert exact["passed"] and exact["t_converge_s"] < 2.0
+    course_rep = run_experiment("a4-fl", backend="physics", params="course").report
+    assert not course_rep["passed"]
+    assert 10.0 < course_rep["t_converge_s"] < 11.5
+    assert course_rep["checks"]["max_abs_tau1"]["passed"]
+    assert course_rep["checks"]["max_abs_tau2"]["passed"]
 
 
 def test_measured_convergence_times(runs):

@@ -231,8 +231,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run one experiment on one backend")
     p.add_argument("experiment", help=f"one of: {', '.join(ids)}")
     p.add_argument("--backend", default="model", help=f"one of: {', '.join(BACKENDS)}")
-    p.add_argument("--params", default="course",
-                   help="design model (and model-backend plant): course or gazebo")
+    p.add_argument("--params", default=None,
+                   help="design model (and model-backend plant): course or gazebo (default "
+                        "course; a4-fl, the exact-model law, uses the robot's own set)")
     p.add_argument("--out", default="rrbot-out", help="output folder (default rrbot-out)")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.add_argument("--video", action="store_true", help="render MP4 and GIF (MuJoCo, offscreen)")

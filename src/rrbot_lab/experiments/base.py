@@ -114,6 +114,11 @@ class Experiment:
         |τ1|, |τ2| bounds, N·m (DESIGN.md: 20 and 10).
     model_options : dict
         Extra settings for the model backend (e.g. ``rtol``), not for sampled ones.
+    exact_model : bool
+        The law assumes the exact model (assignment 4): by default it is designed
+        with the plant's own parameters, ``course`` on the model backend and the
+        set computed from the URDF (``gazebo``) on the physics and ROS robots.
+        An explicit ``--params`` overrides this.
     """
 
     id: str
@@ -131,4 +136,5 @@ class Experiment:
     extra_metrics: Callable[[SimResult, dict], dict[str, Any]] | None = None
     torque_bounds: tuple[float, float] = (20.0, 10.0)
     model_options: dict = field(default_factory=dict)  # integrator settings on the model backend
+    exact_model: bool = False  # designed with the plant's own parameters unless --params says
     tags: tuple[str, ...] = field(default_factory=tuple)

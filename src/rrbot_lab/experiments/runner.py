@@ -138,7 +138,7 @@ def run_experiment(
     exp_id: str | Experiment,
     *,
     backend: str = "model",
-    params: str | RobotParams = "course",
+    params: str | RobotParams | None = None,
     options: dict | None = None,
     controller: str | None = None,
     duration: float | None = None,
@@ -157,8 +157,11 @@ def run_experiment(
         Experiment id (``a2-lqr`` …).
     backend : {"model", "physics", "ros"}
         Where to run it.
-    params : str or RobotParams
+    params : str or RobotParams, optional
         The model the controller is designed with, and the model backend's plant.
+        Default ``course`` (as students design), except for experiments that
+        assume the exact model (``exact_model``), which on the physics and ROS
+        robots default to the URDF's own set (``gazebo``).
     options : dict, optional
         Design options (``poles``, ``Q`` …), already parsed.
     controller : str, optional
@@ -175,6 +178,8 @@ def run_experiment(
         until the files are written).
     """
     exp = exp_id if isinstance(exp_id, Experiment) else get(exp_id)
+    if params is None:
+        params = "gazebo" if exp.exact_model and backend != "model" else "course"
     design_params = get_params(params)
     options = dict(options or {})
     unknown = set(options) - {o.name for o in exp.options}

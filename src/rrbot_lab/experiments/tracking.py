@@ -7,7 +7,7 @@ t_converge ≤ 9 s with 2° and 10°/s, |τ1| ≤ 20 N·m, |τ2| ≤ 10 N·m.
 =================  =========================================================  ========
 id                 controller                                                 expected
 =================  =========================================================  ========
-a4-fl              computed torque with the design model (course)             pass
+a4-fl              computed torque with the exact (plant's own) model         pass
 a5-nominal         computed torque with the nominal model (m̂, Î)             fail
 a5-robust          + robust unit-vector term v_r = −ρ w/‖w‖                   pass
 a5-robust-bl       + boundary layer of width φ                                pass
@@ -57,7 +57,10 @@ Why the defaults are what they are (measured, see ``tests/test_tracking_experime
 
 Known model-vs-robot discrepancy
 
-* a4-fl designed with the course set (l1 = 1 m, no damping) on the physics
+* a4-fl assumes the exact model, so it is designed with the plant's own
+  parameters by default (``Experiment.exact_model``): the course set on the
+  model backend, the URDF's set on the physics robot. Designed with the course
+  set (``--params course``, l1 = 1 m, no damping) on the physics
   robot (the URDF: l1 = 0.9 m, damping 0.7 N·m·s/rad) misses the deadline:
   the model mismatch acts as an acceleration disturbance of ~1-2 rad/s² that
   kp = 12 1/s² turns into a 12° error on joint 2 at t ≈ 7 s; it converges at
@@ -296,10 +299,12 @@ def _exp(**kw) -> Experiment:
 
 A4_FL = _exp(
     id="a4-fl", title="Feedback linearization (computed torque)", assignment=4,
-    build=build_fl, options=(POLES,),
+    build=build_fl, options=(POLES,), exact_model=True,
     summary="Cubic reference (180°, 90°) → (0, 0) in 10 s from (200°, 125°): computed torque "
-            "with the design model turns the arm into two double integrators; the error obeys "
-            "ξ' = A_cl ξ with poles {−3, −3, −4, −4}.",
+            "with the exact model (the plant's own parameters: course on the model, the URDF's "
+            "on the robot) turns the arm into two double integrators; the error obeys "
+            "ξ' = A_cl ξ with poles {−3, −3, −4, −4}. Try --params course on the physics robot "
+            "to see the handouts' model miss (assignment 5's lesson).",
 )
 A5_NOMINAL = _exp(
     id="a5-nominal", title="Computed torque with nominal parameters", assignment=5,
