@@ -1,0 +1,345 @@
+"""The ``ros`` backend: the experiment's controller as a ROS node against ``rrbot ros``.
+
+:func:`simulate_ros` has the semantics and the result type of
+:func:`~rrbot_lab.sim.model_backend.simulate_model`, but nothing is shared in
+memory: two processes talk ROS 1 over loopback on a private master,
+
+* the simulator, ``python -m rrbot_lab.ros.node --paused --duration D …``
+  (the very node ``rrbot ros`` runs), which records the true trajectory;
+* the controller, ``python -m rrbot_lab.ros.controller_node`` (pickled
+  controller), which uses only the topics and services a Gazebo client
+  uses (:mod:`rrbot_lab.ros.controller_node`).
+
+Real-time factor
+----------------
+The controller sees each joint state some wall-clock time after the
+simulator published it and its command reaches the simulator later still;
+at real-time factor r that wall latency δ becomes r·δ of *sim* time. On this
+project's 2-core machines δ is ~1 ms (``benchmarks/bench_ros.py``), so at
+the default :data:`DEFAULT_RTF` = 5 a command lands ~5 ms of sim time after
+its sample, a quarter of the 20 ms sample period, where Gazebo at RTF 1 gives
+~1 ms. Measured with the a2 LQR from (30°, 45°) on the physics robot: joint
+trajectories at RTF 5 stay within 0.5° of the RTF-1 run, and the rospy LQR
+client stabilizes up to RTF ~20 (the bench reports the exact figure).
+Pass ``rtf=1`` for a Gazebo-faithful timing study.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pickle
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..control.base import Controller
+from ..sim.backends import BackendError
+from ..sim.model_backend import DIVERGENCE_LIMIT
+from ..sim.result import SimResult
+from .procs import PARENT_ENV, stop_process
+
+__all__ = ["DEFAULT_RTF", "RosBackendError", "ros_available", "simulate_ros"]
+
+#: real-time factor of the ros backend (fast, yet commands land within 1/4 sample; see above)
+DEFAULT_RTF = 5.0
+
+
+class RosBackendError(BackendError):
+    """The ros backend cannot run (ROS missing, bad input, the simulator failed): one line."""
+
+
+def ros_available() -> tuple[bool, str]:
+    """Whether the ros backend can run here, and if not, why (one line)."""
+    missing = []
+    for mod in ("rospy", "rosgraph", "rosmaster", "genpy", "genmsg", "std_msgs.msg",
+                "sensor_msgs.msg", "std_srvs.srv", "rosgraph_msgs.msg"):
+        try:
+            __import__(mod)
+        except ImportError:
+            missing.append(mod.split(".")[0])
+    if missing:
+        return False, (f"ROS 1 Python packages not importable: {', '.join(missing)} (install "
+                       "with scripts/install-system-deps.sh, link with scripts/link-system-ros.sh)")
+    return True, ""
+
+
+def _module_files(obj) -> dict[str, str]:
+    """{module: source file} for the classes of ``obj`` (and its MRO) defined in files."""
+    out: dict[str, str] = {}
+    for cls in type(obj).__mro__:
+        mod = sys.modules.get(cls.__module__)
+        f = getattr(mod, "__file__", None)
+        if f and cls.__module__ not in out and not cls.__module__.startswith("builtins"):
+            out[cls.__module__] = os.path.abspath(f)
+    return out
+
+
+def _limit(torque_limit) -> str | None:
+    if torque_limit is None:
+        return None
+    vals = np.atleast_1d(np.asarray(torque_limit, dtype=float))
+    if vals.size == 1:
+        vals = np.repeat(vals, 2)
+    if vals.size != 2 or not np.all(np.isfinite(vals)) or np.any(vals <= 0):
+        raise RosBackendError(f"torque_limit={torque_limit!r} must be one number > 0 or a pair "
+                              "(tau1_max, tau2_max) in N·m")
+    return f"{vals[0]!r},{vals[1]!r}"
+
+
+def simulate_ros(
+    controller: Controller,
+    *,
+    x0,
+    duration: float,
+    rate_hz: float = 50.0,
+    reference: Callable[[float], tuple] | None = None,
+    progress: Callable[[float], None] | None = None,
+    rtf: float = DEFAULT_RTF,
+    torque_limit: float | Sequence[float] | None = None,
+    noise_std: float = 0.0,
+    seed: int | None = 0,
+    timestep: float = 0.001,
+    urdf: str | Path | None = None,
+    params=None,
+    startup_timeout: float = 60.0,
+) -> SimResult:
+    """Run ``controller`` as a ROS node against the ``rrbot ros`` physics robot.
+
+    Parameters
+    ----------
+    controller : Controller
+        Pickled to the controller process (so it must be picklable: a
+        module-level class; a class loaded from a user's file is re-imported
+        from that file). Reset there before the run.
+    x0 : array_like, shape (4,)
+        Initial state (rad, rad/s). Gazebo's set_model_configuration sets
+        positions only and zeroes velocities, so x0's velocities must be 0.
+    duration : float
+        Simulated time, s.
+    rate_hz : float
+        joint_states (and so control) rate, Hz of sim time.
+    reference : callable, optional
+        ``reference(t) -> (q_d, dq_d, ddq_d)`` logged as signals ``q_d``, ``dq_d``.
+    progress : callable, optional
+        Called (in this thread) with the fraction done, 0…1.
+    rtf : float
+        Real-time factor of the simulator (default :data:`DEFAULT_RTF`).
+    torque_limit : float or (float, float), optional
+        The simulator clips torques to ±limit N·m; else unclipped.
+    noise_std : float
+        Joint-position measurement noise σ, rad (see :class:`~rrbot_lab.sim.physics.PhysicsRobot`).
+    seed : int, optional
+        Noise seed.
+    timestep : float
+        Physics step, s.
+    urdf : path, optional
+        Robot description (default the project's URDF).
+    params : ignored
+        Accepted for symmetry with the model backend: the ROS robot is always
+        the physics robot (the URDF).
+    startup_timeout : float
+        Wall seconds allowed for the two processes to start and connect.
+
+    Returns
+    -------
+    SimResult
+        ``backend="ros"``, ``plant="urdf"``; ``t`` on the joint_states grid,
+        ``x`` the true state, ``u`` the torque the simulator held over each
+        sample interval (the command answering that sample). Signals: ``z``
+        (controller state), ``y`` (what the controller measured),
+        ``q_d``/``dq_d`` and the controller's own signals. ``meta``: ``rtf``,
+        ``compute_ms`` (controller callback wall time, median and max),
+        ``missed_samples``, ``wall_s``.
+
+    Raises
+    ------
+    RosBackendError
+        ROS missing, bad input, or the simulator/controller processes failed
+        (one line saying which and why).
+    """
+    ok, why = ros_available()
+    if not ok:
+        raise RosBackendError(f"backend 'ros' cannot run: {why}")
+    x0 = np.asarray(x0, dtype=float).ravel()
+    if x0.size != 4 or not np.all(np.isfinite(x0)):
+        raise RosBackendError(f"x0 must be 4 finite numbers [θ1, θ2, θ̇1, θ̇2], got {x0.tolist()}")
+    if np.any(x0[2:] != 0):
+        raise RosBackendError(f"x0 velocities {x0[2:].tolist()} must be 0 on the ros backend: "
+                              "/gazebo/set_model_configuration sets positions and zeroes "
+                              "velocities")
+    for name, v in (("duration", duration), ("rate_hz", rate_hz), ("rtf", rtf)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise RosBackendError(f"{name}={v!r} must be a finite number > 0")
+    n_steps = round(1.0 / (rate_hz * timestep))
+    if n_steps < 1 or abs(n_steps * rate_hz * timestep - 1) > 1e-6:
+        raise RosBackendError(f"rate_hz={rate_hz!r} must divide the physics rate "
+                              f"{1 / timestep:g} Hz into whole steps (e.g. 50, 100, 500)")
+    limit = _limit(torque_limit)
+    try:
+        blob = pickle.dumps(controller)
+    except Exception as exc:  # pickle raises several types
+        raise RosBackendError(
+            f"controller {type(controller).__name__} cannot be sent to the controller process "
+            f"({type(exc).__name__}: {exc}); define it as a module-level class whose "
+            "attributes are arrays/numbers") from None
+
+    from .master import free_port, loopback_env
+
+    work = Path(tempfile.mkdtemp(prefix="rrbot-ros-"))
+    traj, log, payload_path = work / "trajectory.npz", work / "controller.npz", work / "in.pkl"
+    with open(payload_path, "wb") as fh:
+        pickle.dump({"controller": blob, "modules": _module_files(controller),
+                     "sys_path": [p for p in sys.path if p], "x0": x0.tolist(),
+                     "duration": float(duration), "rate_hz": float(rate_hz), "out": str(log),
+                     "wait_s": float(startup_timeout)}, fh)
+    env = loopback_env(uri=f"http://127.0.0.1:{free_port()}")
+    env.update({"ROS_HOME": str(work / "ros"), PARENT_ENV: str(os.getpid()),
+                "PYTHONUNBUFFERED": "1"})
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    node_cmd = [sys.executable, "-m", "rrbot_lab.ros.node", "--paused", "--quiet", "--progress",
+                "--duration", repr(float(duration)), "--rtf", repr(float(rtf)),
+                "--rate", repr(float(rate_hz)), "--timestep", repr(float(timestep)),
+                "--noise-std", repr(float(noise_std)), "--trajectory", str(traj)]
+    if seed is not None:
+        node_cmd += ["--seed", str(int(seed))]
+    if limit is not None:
+        node_cmd += ["--torque-limit", limit]
+    if urdf is not None:
+        node_cmd += ["--params", str(urdf)]
+    node = ctrl = None
+    state = {"t": 0.0}
+    err_lines: list[str] = []
+    wall0 = time.perf_counter()
+
+    def read_progress(stream) -> None:
+        for line in stream:
+            if line.startswith("progress "):
+                try:
+                    state["t"] = float(line.split()[1])
+                except (IndexError, ValueError):
+                    pass
+
+    def read_err(stream) -> None:
+        for line in stream:
+            err_lines.append(line.rstrip())
+
+    try:
+        node = subprocess.Popen(node_cmd, env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        threading.Thread(target=read_progress, args=(node.stdout,), daemon=True).start()
+        threading.Thread(target=read_err, args=(node.stderr,), daemon=True).start()
+        ctrl = subprocess.Popen([sys.executable, "-m", "rrbot_lab.ros.controller_node",
+                                 str(payload_path)], env=env, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        ctrl_err: list[str] = []
+        threading.Thread(target=lambda: ctrl_err.extend(ctrl.stderr), daemon=True).start()
+        deadline = time.monotonic() + startup_timeout + 4.0 * duration / rtf
+        reported = -1.0
+        # the run is over once the simulator has written its trajectory (it exits right
+        # after; its clean ROS shutdown is not worth waiting for: the graph is private)
+        while node.poll() is None and not traj.exists():
+            if time.monotonic() > deadline:
+                raise RosBackendError(f"the ros run did not finish within "
+                                      f"{startup_timeout + 4 * duration / rtf:.0f} s of wall "
+                                      "time (simulator or controller stalled)")
+            if ctrl.poll() is not None and ctrl.returncode != 0:
+                break  # the controller gave up (diverged, failed): stop the simulator
+            if progress is not None and state["t"] > reported:
+                reported = state["t"]
+                progress(min(1.0, reported / duration))
+            time.sleep(0.05)
+        if traj.exists():
+            # the controller writes its log right after the final sample
+            end = time.monotonic() + 10.0
+            while ctrl.poll() is None and not log.exists() and time.monotonic() < end:
+                time.sleep(0.02)
+        stop_process(node, grace=0.0 if traj.exists() else 3.0)
+        stop_process(ctrl, grace=0.0 if log.exists() else 3.0)
+        if not traj.exists():
+            tail = next((ln for ln in reversed(err_lines) if ln.strip()), "no message")
+            raise RosBackendError(f"the ROS simulator node failed (exit {node.returncode}): "
+                                  f"{tail}")
+        if not log.exists():
+            tail = next((ln.strip() for ln in reversed(ctrl_err) if ln.strip()), "no message")
+            raise RosBackendError(f"the ROS controller node failed (exit {ctrl.returncode}): "
+                                  f"{tail}")
+        sim = np.load(traj)
+        clog = np.load(log)
+        result = _assemble(sim, clog, controller=controller, reference=reference,
+                           rate_hz=float(rate_hz), duration=float(duration), rtf=float(rtf),
+                           wall_s=time.perf_counter() - wall0)
+    finally:
+        stop_process(ctrl)
+        stop_process(node)
+        shutil.rmtree(work, ignore_errors=True)
+    if progress is not None:
+        progress(1.0)
+    return result
+
+
+def _assemble(sim, clog, *, controller: Controller, reference, rate_hz: float, duration: float,
+              rtf: float, wall_s: float) -> SimResult:
+    """Merge the simulator's true trajectory with the controller's log on the sample grid."""
+    import json
+
+    t, X, U = sim["t"], sim["x"], sim["u"].copy()
+    n = len(t)
+    status = str(clog["status"]) if "status" in clog.files else "ok"
+    ct = clog["t"] if "t" in clog.files else np.zeros(0)
+    # the controller's sample k answers the simulator's sample with the same stamp
+    idx = np.rint(ct * rate_hz).astype(int) if ct.size else np.zeros(0, dtype=int)
+    keep = (idx >= 0) & (idx < n)
+    signals: dict[str, np.ndarray] = {}
+
+    def on_grid(vals: np.ndarray) -> np.ndarray:
+        """Controller-side values on the simulator's grid, held across missed samples."""
+        out = np.full((n, *vals.shape[1:]), np.nan)
+        out[idx[keep]] = vals[keep]
+        for i in range(1, n):
+            if np.isnan(out[i]).all() and not np.isnan(out[i - 1]).all():
+                out[i] = out[i - 1]
+        return out
+
+    if ct.size:
+        # the last sample's command never reached the stopped simulator: take the controller's
+        if idx[-1] == n - 1 and "u" in clog.files:
+            U[-1] = clog["u"][-1] if not np.any(np.isnan(clog["u"][-1])) else U[-1]
+        if controller.n_state and "z" in clog.files:
+            signals["z"] = on_grid(clog["z"])
+        if "y" in clog.files:
+            signals["y"] = on_grid(clog["y"])
+        for key in clog.files:
+            if key.startswith("sig_"):
+                signals[key[4:]] = on_grid(clog[key])
+    if reference is not None:
+        refs = [reference(ti) for ti in t]
+        signals["q_d"] = np.array([r[0] for r in refs]).reshape(n, -1)
+        signals["dq_d"] = np.array([r[1] for r in refs]).reshape(n, -1)
+    # the controller stopped early (diverged, raised): the run ends at its last sample
+    m = n
+    if status != "ok" and ct.size:
+        m = min(n, int(idx[-1]) + 1)
+    bad = np.flatnonzero(~(np.abs(X[:m]) <= DIVERGENCE_LIMIT).all(axis=1))
+    if bad.size:
+        m = int(bad[0])
+        status = f"diverged at t={t[m]:.3f} s (|state| > {DIVERGENCE_LIMIT:g})"
+    compute = clog["compute_s"] if "compute_s" in clog.files else np.zeros(0)
+    meta = json.loads(str(sim["meta"])) if "meta" in sim.files else {}
+    meta.update({
+        "rtf": rtf, "rate_hz": rate_hz, "wall_s": wall_s,
+        "missed_samples": int(n - np.unique(idx[keep]).size) if ct.size else n,
+        "compute_ms": {"median": float(np.median(compute) * 1e3) if compute.size else None,
+                       "max": float(compute.max() * 1e3) if compute.size else None},
+        "duration": duration,
+    })
+    signals = {k: v[:m] for k, v in signals.items()}
+    return SimResult(t=t[:m], x=X[:m], u=U[:m], backend="ros", plant="urdf", signals=signals,
+                     status=status, meta=meta)

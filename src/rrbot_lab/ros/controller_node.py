@@ -1,0 +1,283 @@
+"""The experiment's controller as its own ROS node process (the ``ros`` backend's client side).
+
+Started by :func:`rrbot_lab.ros.backend.simulate_ros` as
+``python -m rrbot_lab.ros.controller_node PAYLOAD.pkl``. It talks to the
+``rrbot ros`` node only through the public interface, exactly like a
+student's script would against Gazebo:
+
+1. ``/gazebo/pause_physics``, ``/gazebo/reset_simulation`` (sim time 0),
+   ``/gazebo/set_model_configuration`` with x0's positions (velocities zeroed);
+2. waits until its effort publishers and joint-state subscriber are
+   connected, then ``/gazebo/unpause_physics``;
+3. in every ``/rrbot/joint_states`` callback: advances a stateful
+   controller over the interval since the previous sample
+   (``controller.advance``, zero-order hold of y and u), computes
+   ``u = controller(t, y)`` and publishes the two effort commands;
+4. after the sample at ``t = duration`` writes its log (t, y, u, internal
+   state, the controller's signals, wall-clock compute times) to the payload's
+   ``out`` path and exits.
+
+The payload is a pickle of a dict: ``controller`` (the pickled controller
+bytes), ``modules`` ({module name: source file} for the controller's
+classes, so a controller loaded from a user's file is imported the same way
+here), ``sys_path``, ``x0``, ``duration``, ``out``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import io
+import os
+import pickle
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+
+from .procs import die_with_parent
+
+__all__ = ["load_controller", "main"]
+
+#: exit codes
+OK, FAILED, NO_SIM = 0, 1, 3
+
+
+class _Unpickler(pickle.Unpickler):
+    """Find classes by import, else by loading the module's source file (user controllers)."""
+
+    def __init__(self, fh, modules: dict[str, str]) -> None:
+        super().__init__(fh)
+        self._files = modules
+        self._loaded: dict[str, object] = {}
+
+    def _module(self, name: str):
+        if name in self._loaded:
+            return self._loaded[name]
+        mod = None
+        if name != "__main__":
+            try:
+                mod = importlib.import_module(name)
+            except ImportError:
+                mod = None
+        if mod is None:
+            path = self._files.get(name)
+            if not path:
+                raise pickle.UnpicklingError(
+                    f"module {name!r} of the controller is not importable in the controller "
+                    "process and no source file is known for it")
+            # a script's __main__ must not run its `if __name__ == "__main__"` block here
+            alias = "__rrbot_user_main__" if name == "__main__" else name
+            spec = importlib.util.spec_from_file_location(alias, path)
+            if spec is None or spec.loader is None:
+                raise pickle.UnpicklingError(f"cannot load controller module from {path}")
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules[alias] = mod
+            spec.loader.exec_module(mod)
+        self._loaded[name] = mod
+        return mod
+
+    def find_class(self, module: str, name: str):
+        if module in self._files or module == "__main__":
+            obj = self._module(module)
+            for part in name.split("."):
+                obj = getattr(obj, part)
+            return obj
+        return super().find_class(module, name)
+
+
+def load_controller(blob: bytes, modules: dict[str, str]):
+    """Unpickle a controller, importing its classes' modules by name or from their files."""
+    return _Unpickler(io.BytesIO(blob), modules).load()
+
+
+def _write_log(out: Path, log: dict) -> None:
+    import numpy as np
+
+    arrays = {}
+    for key, val in log.items():
+        if key == "signals":
+            for sk, sv in val.items():
+                arrays[f"sig_{sk}"] = np.asarray(sv, dtype=float)
+        elif key in ("status",):
+            arrays[key] = np.array(val)
+        else:
+            arrays[key] = np.asarray(val, dtype=float)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+    os.replace(tmp, out)
+
+
+class _Client:
+    """State of the controller node (callback thread vs main thread)."""
+
+    def __init__(self, controller, *, duration: float, rate_hz: float) -> None:
+        import numpy as np
+
+        self.np = np
+        self.c = controller
+        self.duration = duration
+        self.period = 1.0 / rate_hz
+        self.positions_only = controller.measures == "positions"
+        self.done = threading.Event()
+        self.status = "ok"
+        self.t0: float | None = None
+        self.prev: tuple | None = None
+        self.T: list[float] = []
+        self.Y: list = []
+        self.U: list = []
+        self.Z: list = []
+        self.compute: list[float] = []  # wall s from callback entry to both commands published
+        self.signals: dict[str, list] = {}
+        self.pubs: list = []
+
+    def on_joint_states(self, msg) -> None:
+        if self.done.is_set():
+            return
+        w0 = time.perf_counter()
+        np = self.np
+        try:
+            idx = [list(msg.name).index(j) for j in ("joint1", "joint2")]
+        except ValueError:
+            return  # not the rrbot's joints
+        stamp = msg.header.stamp.to_sec()
+        if self.t0 is None:
+            self.t0 = stamp
+        t = stamp - self.t0
+        q = [msg.position[i] for i in idx]
+        dq = [msg.velocity[i] for i in idx]
+        y = np.array(q if self.positions_only else q + dq, dtype=float)
+        try:
+            if self.prev is not None:
+                tp, yp, up = self.prev
+                if t > tp:
+                    self.c.advance(tp, yp, up, t - tp)
+            z = np.array(self.c.state, dtype=float)
+            u = np.asarray(self.c(t, y), dtype=float).ravel()
+            if u.size != 2 or not np.isfinite(u).all():
+                self.status = f"diverged at t={t:.3f} s (controller returned torque {u.tolist()})"
+                self.done.set()
+                return
+            for pub, v in zip(self.pubs, u, strict=True):
+                pub.publish(float(v))
+            self.compute.append(time.perf_counter() - w0)
+            sig = self.c.signals(t, y, z)
+        except Exception as exc:  # a student's controller may raise anything
+            self.status = f"controller failed at t={t:.3f} s: {type(exc).__name__}: {exc}"
+            traceback.print_exc(file=sys.stderr)
+            self.done.set()
+            return
+        self.prev = (t, y, u)
+        self.T.append(t)
+        self.Y.append(y)
+        self.U.append(u)
+        self.Z.append(z)
+        for k, v in sig.items():
+            self.signals.setdefault(k, []).append(np.asarray(v, dtype=float))
+        if t >= self.duration - self.period / 4:
+            self.done.set()
+
+    def log(self) -> dict:
+        np = self.np
+        n = len(self.T)
+        return {
+            "t": self.T, "y": np.array(self.Y).reshape(n, -1), "u": np.array(self.U).reshape(n, 2),
+            "z": np.array(self.Z).reshape(n, -1), "compute_s": self.compute,
+            "signals": self.signals, "status": self.status,
+        }
+
+
+def _fail(out: Path | None, status: str) -> int:
+    print(f"rrbot controller node: {status}", file=sys.stderr)
+    if out is not None:
+        try:
+            _write_log(out, {"t": [], "status": status})
+        except OSError:
+            pass
+    return NO_SIM
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the controller node from a payload file (see the module docstring); exit status."""
+    argv = sys.argv[1:] if argv is None else argv
+    die_with_parent()
+    if len(argv) != 1:
+        print("usage: python -m rrbot_lab.ros.controller_node PAYLOAD.pkl", file=sys.stderr)
+        return 2
+    with open(argv[0], "rb") as fh:
+        payload = pickle.load(fh)
+    out = Path(payload["out"])
+    for p in payload.get("sys_path", []):
+        if p not in sys.path and p and os.path.isdir(p):
+            sys.path.append(p)
+    try:
+        controller = load_controller(payload["controller"], payload.get("modules", {}))
+    except Exception as exc:
+        return _fail(out, f"cannot load the controller: {type(exc).__name__}: {exc}")
+    wait = float(payload.get("wait_s", 30.0))  # wall s to wait for the simulator
+
+    import rospy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+    from std_srvs.srv import Empty
+
+    from .msgs import import_gazebo_msgs
+    from .node import COMMAND_TOPICS, JOINT_NAMES, JOINT_STATES_TOPIC, MODEL_NAME, SERVICES
+
+    _, gz = import_gazebo_msgs()
+    # a thread receiving a message waits up to one GIL switch interval (5 ms default)
+    sys.setswitchinterval(0.0005)
+    rospy.init_node("rrbot_controller", anonymous=True, disable_signals=False)
+    try:
+        for key in ("set_model_configuration", "unpause_physics"):
+            rospy.wait_for_service(SERVICES[key], timeout=wait)
+    except rospy.ROSException:
+        return _fail(out, f"no simulator answered within {wait:g} s (is `rrbot ros` running?)")
+    call = {k: rospy.ServiceProxy(SERVICES[k], Empty)
+            for k in ("pause_physics", "unpause_physics", "reset_simulation")}
+    set_config = rospy.ServiceProxy(SERVICES["set_model_configuration"],
+                                    gz.SetModelConfiguration)
+    client = _Client(controller, duration=float(payload["duration"]),
+                     rate_hz=float(payload["rate_hz"]))
+    client.pubs = [rospy.Publisher(t, Float64, queue_size=10, tcp_nodelay=True)
+                   for t in COMMAND_TOPICS]
+    x0 = [float(v) for v in payload["x0"]]
+    try:
+        call["pause_physics"]()
+        call["reset_simulation"]()
+        res = set_config(model_name=MODEL_NAME, urdf_param_name="robot_description",
+                         joint_names=list(JOINT_NAMES), joint_positions=x0[:2])
+        if not res.success:
+            return _fail(out, f"set_model_configuration refused: {res.status_message}")
+        controller.reset()
+        sub = rospy.Subscriber(JOINT_STATES_TOPIC, JointState,
+                               client.on_joint_states, queue_size=100, tcp_nodelay=True)
+        # unpause only once every connection is up, or the first commands would be lost
+        deadline = time.monotonic() + wait
+        while (min(p.get_num_connections() for p in client.pubs) < 1
+               or sub.get_num_connections() < 1):
+            if time.monotonic() > deadline or rospy.is_shutdown():
+                return _fail(out, "could not connect to the simulator's topics")
+            time.sleep(0.005)
+        for p in client.pubs:
+            p.publish(0.0)
+        call["unpause_physics"]()
+    except (rospy.ServiceException, rospy.ROSException) as exc:
+        return _fail(out, f"simulator service failed: {exc}")
+    # the simulator may stop right after the last sample: shutdown also ends the wait
+    while not client.done.wait(0.05):
+        if rospy.is_shutdown():
+            break
+    if not client.done.is_set() and client.status == "ok":
+        last = client.T[-1] if client.T else 0.0
+        client.status = f"simulator stopped at t={last:.3f} s before the run ended"
+    sub.unregister()
+    _write_log(out, client.log())
+    rospy.signal_shutdown("run complete")
+    return OK if client.status == "ok" else FAILED
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,730 @@
+"""``rrbot ros``: the physics robot behind the ROS 1 interface Gazebo + ros_control gave the course.
+
+What a client sees is what ``rrbot_world.launch`` + ``rrbot_control.launch``
+offered (gazebo_ros_pkgs, ros_control's ``JointStateController`` at 50 Hz and
+two ``JointEffortController`` in namespace ``/rrbot``):
+
+=============================================  ====================================
+``/rrbot/joint_states``                        sensor_msgs/JointState, 50 Hz of sim
+                                               time; joint1, joint2; unwrapped
+                                               positions, velocities, efforts
+``/clock``                                     rosgraph_msgs/Clock (100 Hz sim)
+``/rrbot/joint1_effort_controller/command``    std_msgs/Float64, N·m, held until the
+``/rrbot/joint2_effort_controller/command``    next command (as ros_control does)
+``/gazebo/set_model_configuration``            gazebo_msgs/SetModelConfiguration
+``/gazebo/apply_joint_effort``                 gazebo_msgs/ApplyJointEffort
+``/gazebo/clear_joint_forces``                 gazebo_msgs/JointRequest
+``/gazebo/get_joint_properties``               gazebo_msgs/GetJointProperties
+``/gazebo/pause_physics`` …``unpause_physics``  std_srvs/Empty
+``/gazebo/reset_simulation``, ``reset_world``  std_srvs/Empty
+``/use_sim_time``, ``/robot_description``      parameters (true; the URDF text)
+=============================================  ====================================
+
+The node starts a master on 127.0.0.1 when none answers at ``ROS_MASTER_URI``
+(:mod:`rrbot_lab.ros.master`), runs at real-time factor 1 unless ``--rtf``
+says otherwise (``/clock`` follows the simulation, so sim-time clients work at
+any RTF), and steps the physics in 1 ms steps with the latest commands, as
+Gazebo's 1 kHz ros_control loop does. The model is called ``rrbot``.
+
+Bad input on the wire: non-finite efforts are rejected (the last valid
+command stays; one warning per burst); ``set_model_configuration`` with an
+unknown model or joint answers ``success=False`` with a reason; a client
+that dies leaves its last command applied, as in Gazebo, unless
+``--command-timeout S`` zeroes commands older than S seconds of sim time.
+
+A user's script, run with the system Python (like a student's script)::
+
+    $ rrbot ros &                          # or: rrbot ros --rtf 5
+    $ eval "$(rrbot ros --print-env)"      # PYTHONPATH (gazebo_msgs), ROS_MASTER_URI, ROS_IP
+    $ /usr/bin/python3 my_controller.py    # may `from gazebo_msgs.srv import ...`
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import math
+import os
+import shlex
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+__all__ = [
+    "CLOCK_HZ",
+    "COMMAND_TOPICS",
+    "JOINT_NAMES",
+    "JOINT_STATES_TOPIC",
+    "MODEL_NAME",
+    "SERVICES",
+    "SimNode",
+    "add_arguments",
+    "main",
+    "print_env",
+    "run",
+]
+
+MODEL_NAME = "rrbot"
+JOINT_NAMES = ("joint1", "joint2")
+JOINT_STATES_TOPIC = "/rrbot/joint_states"
+COMMAND_TOPICS = tuple(f"/rrbot/{j}_effort_controller/command" for j in JOINT_NAMES)
+CLOCK_HZ = 100.0  # Hz of sim time, gazebo_ros's default pub_clock_frequency
+SERVICES = {
+    "set_model_configuration": "/gazebo/set_model_configuration",
+    "apply_joint_effort": "/gazebo/apply_joint_effort",
+    "clear_joint_forces": "/gazebo/clear_joint_forces",
+    "get_joint_properties": "/gazebo/get_joint_properties",
+    "pause_physics": "/gazebo/pause_physics",
+    "unpause_physics": "/gazebo/unpause_physics",
+    "reset_simulation": "/gazebo/reset_simulation",
+    "reset_world": "/gazebo/reset_world",
+}
+#: the pacer re-anchors (gives up catching up) when this far behind, wall seconds
+_MAX_LAG = 0.25
+
+
+class NodeError(ValueError):
+    """Bad options for ``rrbot ros`` (one line)."""
+
+
+# ----- command line -------------------------------------------------------------------------
+def _positive(kind: str):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{kind} must be a number, got {text!r}") from None
+        if not math.isfinite(v) or v <= 0:
+            raise argparse.ArgumentTypeError(f"{kind} must be a finite number > 0, got {text!r}")
+        return v
+
+    return parse
+
+
+def _nonneg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return v
+
+
+def _limit(text: str) -> tuple[float, float]:
+    parts = text.replace(" ", "").split(",")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        vals = []
+    if len(vals) == 1:
+        vals = vals * 2
+    if len(vals) != 2 or not all(math.isfinite(v) and v > 0 for v in vals):
+        raise argparse.ArgumentTypeError(
+            f"torque limit must be 'T' or 'T1,T2' in N·m (> 0), got {text!r}")
+    return vals[0], vals[1]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``rrbot ros`` options to ``parser`` (the CLI calls this)."""
+    parser.add_argument("--params", default="gazebo", metavar="gazebo|FILE.urdf",
+                        help="the robot: 'gazebo' (the project's URDF, default) or a URDF file")
+    parser.add_argument("--rtf", type=_positive("--rtf"), default=1.0, metavar="X",
+                        help="real-time factor: sim seconds per wall second (default 1, as "
+                             "Gazebo); /clock follows")
+    parser.add_argument("--rate", type=_positive("--rate"), default=50.0, metavar="HZ",
+                        help="joint_states rate in Hz of sim time (default 50, as the course)")
+    parser.add_argument("--record", metavar="FILE.bag", default=None,
+                        help="record joint_states, commands and /clock to a rosbag")
+    parser.add_argument("--command-timeout", type=_positive("--command-timeout"), default=None,
+                        metavar="S", help="zero an effort command not renewed for S seconds of "
+                                          "sim time (default: hold forever, as Gazebo)")
+    parser.add_argument("--paused", action="store_true",
+                        help="start with physics paused (unpause via /gazebo/unpause_physics)")
+    parser.add_argument("--duration", type=_positive("--duration"), default=None, metavar="S",
+                        help="exit when sim time reaches S seconds")
+    parser.add_argument("--timestep", type=_positive("--timestep"), default=0.001, metavar="S",
+                        help="physics step, s (default 0.001, Gazebo's)")
+    parser.add_argument("--noise-std", type=_nonneg, default=0.0, metavar="RAD",
+                        help="std of the joint-position measurement noise, rad (default 0)")
+    parser.add_argument("--seed", type=int, default=None, help="noise seed")
+    parser.add_argument("--torque-limit", type=_limit, default=None, metavar="T1,T2",
+                        help="clip applied torques to ±T N·m (default: no clipping)")
+    parser.add_argument("--trajectory", metavar="FILE.npz", default=None,
+                        help="on exit, write the true trajectory since the last reset "
+                             "(t, x, u at the joint_states rate) to FILE.npz")
+    parser.add_argument("--progress", action="store_true",
+                        help="print 'progress T' lines (sim time) on stdout")
+    parser.add_argument("--quiet", action="store_true", help="only warnings and errors")
+    parser.add_argument("--print-env", action="store_true",
+                        help="print the shell lines that let any python3 import gazebo_msgs "
+                             "and reach this node (use: eval \"$(rrbot ros --print-env)\"), "
+                             "then exit")
+    parser.add_argument("--example-client", action="store_true",
+                        help="print the path of a student-style rospy LQR script (runs with the "
+                             "system python3) and exit")
+
+
+def print_env(*, file=None) -> int:
+    """Print ``export`` lines for PYTHONPATH (generated gazebo_msgs), ROS_MASTER_URI, ROS_IP.
+
+    Use as ``eval "$(rrbot ros --print-env)"``; afterwards the system
+    ``/usr/bin/python3`` can ``from gazebo_msgs.srv import SetModelConfiguration``.
+    """
+    from .master import master_uri
+    from .msgs import MsgGenerationError, ensure_generated
+
+    file = file or sys.stdout
+    try:
+        path = str(ensure_generated())
+    except MsgGenerationError as exc:
+        print(f"rrbot ros: error: {exc}", file=sys.stderr)
+        return 1
+    q = shlex.quote
+    print(f'export PYTHONPATH={q(path)}"${{PYTHONPATH:+:$PYTHONPATH}}"', file=file)
+    print(f"export ROS_MASTER_URI={q(master_uri())}", file=file)
+    if not os.environ.get("ROS_IP") and not os.environ.get("ROS_HOSTNAME"):
+        print("export ROS_IP=127.0.0.1", file=file)
+    return 0
+
+
+def _check_grid(rate: float, timestep: float, what: str) -> int:
+    """Steps per period of ``rate``; the period must be a whole number of physics steps."""
+    n = round(1.0 / (rate * timestep))
+    if n < 1 or abs(n * rate * timestep - 1.0) > 1e-6:
+        ok = [h for h in (10, 20, 25, 50, 100, 125, 200, 250, 500, 1000)
+              if abs(round(1 / (h * timestep)) * h * timestep - 1) < 1e-9]
+        raise NodeError(f"{what} {rate:g} Hz is not a whole number of {timestep:g} s physics "
+                        f"steps; use e.g. {', '.join(map(str, ok[:6]))}")
+    return n
+
+
+def _urdf(params: str) -> tuple[Path | None, str]:
+    """(URDF path for the physics robot or None for the project's, its text)."""
+    from ..params import urdf_path
+
+    if params == "gazebo":
+        return None, urdf_path().read_text()
+    if params == "course":
+        raise NodeError("--params course is a model parameter set for controller design; the "
+                        "ROS robot is the physics robot: use 'gazebo' (the project's URDF) or a "
+                        "URDF file")
+    p = Path(params)
+    if not p.is_file():
+        raise NodeError(f"--params {params!r} is neither 'gazebo' nor an existing URDF file")
+    return p, p.read_text()
+
+
+# ----- the node -----------------------------------------------------------------------------
+class SimNode:
+    """The simulator node: owns the physics robot, the pacer and every topic and service.
+
+    Parameters
+    ----------
+    robot : PhysicsRobot
+        The robot (see :mod:`rrbot_lab.sim.physics`).
+    urdf_text : str
+        Served as ``/robot_description``.
+    damping : (float, float)
+        Joint damping, N·m·s/rad, reported by ``get_joint_properties``.
+    rtf : float
+        Real-time factor (sim s per wall s).
+    rate_hz : float
+        joint_states rate, Hz of sim time.
+    clock_hz : float
+        /clock rate, Hz of sim time.
+    command_timeout : float, optional
+        Zero commands older than this many seconds of sim time.
+    paused : bool
+        Start paused.
+    duration : float, optional
+        Stop when sim time reaches this, s.
+    record : path, optional
+        rosbag to write.
+    trajectory : path, optional
+        npz to write on exit (t, x, u since the last reset).
+    progress : bool
+        Print ``progress T`` lines on stdout.
+    """
+
+    def __init__(self, robot, *, urdf_text: str, damping: tuple[float, float], rtf: float = 1.0,
+                 rate_hz: float = 50.0, clock_hz: float = CLOCK_HZ,
+                 command_timeout: float | None = None, paused: bool = False,
+                 duration: float | None = None, record: str | Path | None = None,
+                 trajectory: str | Path | None = None, progress: bool = False) -> None:
+        import rospy
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+        from std_srvs.srv import Empty, EmptyResponse
+
+        from .msgs import import_gazebo_msgs
+
+        _, gz = import_gazebo_msgs()
+        self._rospy, self._gz = rospy, gz
+        self._JointState, self._Clock, self._EmptyResponse = JointState, Clock, EmptyResponse
+        self.robot = robot
+        self.dt = float(robot.timestep) if hasattr(robot, "timestep") else 0.001
+        self.js_steps = _check_grid(rate_hz, self.dt, "--rate")
+        self.clock_steps = min(_check_grid(clock_hz, self.dt, "clock rate"), self.js_steps)
+        self.rtf = float(rtf)
+        self.damping = damping
+        self.command_timeout = command_timeout
+        self.duration = duration
+        self.progress = progress
+        self.trajectory_path = Path(trajectory) if trajectory else None
+        self._lock = threading.RLock()  # robot + step counter: sim loop vs service threads
+        self._cmd_lock = threading.Lock()  # held commands: subscriber threads vs sim loop
+        self._wake = threading.Event()
+        self._paused = paused
+        self._k = 0  # physics steps since the last reset_simulation
+        self._cmd = [0.0, 0.0]  # N·m, the held commands
+        self._cmd_time = [0.0, 0.0]  # sim time of the last valid command, s
+        self._cmd_dirty = True
+        self._bad_burst = [False, False]
+        self._timed_out = [False, False]
+        self._u_applied = (0.0, 0.0)
+        self._warned_unstable = False
+        self._rows: list[tuple] = []  # (t, q1, q2, dq1, dq2, u1, u2) at each joint_states
+        self._bag_queue: collections.deque = collections.deque()
+        self._wall0 = time.perf_counter()
+        self._sim0 = 0.0
+        self._anchor = True
+        self._steps_run = 0
+        self._stats = {"reanchors": 0}
+        self._last_js_time = 0.0  # sim s of the latest joint_states
+        self._delays: collections.deque = collections.deque(maxlen=100_000)  # sim s
+
+        self._bag = None
+        if record:
+            import rosbag
+
+            Path(record).parent.mkdir(parents=True, exist_ok=True)
+            self._bag = rosbag.Bag(str(record), "w")
+
+        # parameters clients read: set them after init_node so this node keeps wall time
+        rospy.set_param("/use_sim_time", True)
+        rospy.set_param("/robot_description", urdf_text)
+        # no Nagle delay even for subscribers that do not ask for TCP_NODELAY
+        self.pub_js = rospy.Publisher(JOINT_STATES_TOPIC, JointState, queue_size=50,
+                                      tcp_nodelay=True)
+        self.pub_clock = rospy.Publisher("/clock", Clock, queue_size=50, tcp_nodelay=True)
+        self._subs = [rospy.Subscriber(topic, Float64, self._on_command, callback_args=i,
+                                       queue_size=10, tcp_nodelay=True)
+                      for i, topic in enumerate(COMMAND_TOPICS)]
+        self._srvs = [
+            rospy.Service(SERVICES["set_model_configuration"], gz.SetModelConfiguration,
+                          self._srv_set_configuration),
+            rospy.Service(SERVICES["apply_joint_effort"], gz.ApplyJointEffort,
+                          self._srv_apply_effort),
+            rospy.Service(SERVICES["clear_joint_forces"], gz.JointRequest,
+                          self._srv_clear_forces),
+            rospy.Service(SERVICES["get_joint_properties"], gz.GetJointProperties,
+                          self._srv_joint_properties),
+            rospy.Service(SERVICES["pause_physics"], Empty, self._srv_pause),
+            rospy.Service(SERVICES["unpause_physics"], Empty, self._srv_unpause),
+            rospy.Service(SERVICES["reset_simulation"], Empty, self._srv_reset_simulation),
+            rospy.Service(SERVICES["reset_world"], Empty, self._srv_reset_world),
+        ]
+
+    # ----- wire input ---------------------------------------------------------------------
+    def _on_command(self, msg, i: int) -> None:
+        """An effort command for joint i: keep it (held) unless it is not a finite number."""
+        v = msg.data
+        if not math.isfinite(v):
+            if not self._bad_burst[i]:
+                self._bad_burst[i] = True
+                self._rospy.logwarn(
+                    f"{COMMAND_TOPICS[i]}: rejected effort {v!r}: efforts must be finite numbers "
+                    f"(N·m); keeping the last valid command {self._cmd[i]:g} N·m "
+                    "(further rejections in this burst are not reported)")
+            return
+        self._bad_burst[i] = False
+        now = self.robot.time
+        # sim time from the latest joint_states to this command (it acts from the next step)
+        self._delays.append(now - self._last_js_time)
+        with self._cmd_lock:
+            self._cmd[i] = float(v)
+            self._cmd_time[i] = now
+            self._timed_out[i] = False
+            self._cmd_dirty = True
+        if self._bag is not None:
+            self._bag_queue.append((COMMAND_TOPICS[i], msg, self.robot.time))
+
+    def _response(self, cls, ok: bool, text: str = ""):
+        res = cls()
+        res.success, res.status_message = ok, text
+        return res
+
+    def _srv_set_configuration(self, req):
+        gz = self._gz
+        R = gz.SetModelConfigurationResponse
+        if req.model_name != MODEL_NAME:
+            return self._response(R, False, f"SetModelConfiguration: model [{req.model_name}] "
+                                            f"does not exist; the model is [{MODEL_NAME}]")
+        names, pos = list(req.joint_names), list(req.joint_positions)
+        if len(names) != len(pos):
+            return self._response(R, False, f"SetModelConfiguration: {len(names)} joint_names "
+                                            f"but {len(pos)} joint_positions; give one position "
+                                            "per joint")
+        unknown = [n for n in names if n not in JOINT_NAMES]
+        if unknown:
+            return self._response(R, False, f"SetModelConfiguration: joint [{unknown[0]}] does "
+                                            f"not exist in model [{MODEL_NAME}]; joints: "
+                                            f"{', '.join(JOINT_NAMES)}")
+        bad = [n for n, p in zip(names, pos, strict=True) if not math.isfinite(p)]
+        if bad:
+            return self._response(R, False, f"SetModelConfiguration: position of [{bad[0]}] is "
+                                            "not a finite number (rad)")
+        with self._lock:
+            # joints not listed keep their position (Gazebo); velocities are zeroed
+            current = dict(zip(JOINT_NAMES, self.robot.state[:2].tolist(), strict=True))
+            current.update(zip(names, (float(p) for p in pos), strict=True))
+            self.robot.set_configuration([current[j] for j in JOINT_NAMES])
+        return self._response(R, True, "SetModelConfiguration: success")
+
+    def _srv_apply_effort(self, req):
+        R = self._gz.ApplyJointEffortResponse
+        if req.joint_name not in JOINT_NAMES:
+            return self._response(R, False, f"ApplyJointEffort: joint [{req.joint_name}] not "
+                                            f"found; joints: {', '.join(JOINT_NAMES)}")
+        if not math.isfinite(req.effort):
+            return self._response(R, False, "ApplyJointEffort: effort must be a finite number "
+                                            "(N·m)")
+        start, dur = req.start_time.to_sec(), req.duration.to_sec()
+        note = ""
+        if 0 <= dur < self.dt:
+            # Gazebo applies an effort at least over the step that starts it
+            note = (f"ApplyJointEffort: duration {dur:g} s is shorter than one physics step; "
+                    f"applied for one step ({self.dt:g} s)")
+        with self._lock:
+            self.robot.apply_joint_effort(req.joint_name, float(req.effort), start, dur)
+        return self._response(R, True, note)
+
+    def _srv_clear_forces(self, req):
+        if req.joint_name in JOINT_NAMES:
+            with self._lock:
+                self.robot.clear_joint_forces(req.joint_name)
+        else:
+            self._rospy.logwarn(f"clear_joint_forces: joint [{req.joint_name}] not found; "
+                                f"joints: {', '.join(JOINT_NAMES)}")
+        return self._gz.JointRequestResponse()
+
+    def _srv_joint_properties(self, req):
+        gz = self._gz
+        res = gz.GetJointPropertiesResponse()
+        if req.joint_name not in JOINT_NAMES:
+            res.success = False
+            res.status_message = (f"GetJointProperties: joint [{req.joint_name}] not found; "
+                                  f"joints: {', '.join(JOINT_NAMES)}")
+            return res
+        i = JOINT_NAMES.index(req.joint_name)
+        with self._lock:
+            x = self.robot.state
+        # Gazebo reports URDF continuous joints as hinge (REVOLUTE) joints
+        res.type = res.REVOLUTE
+        res.damping = [float(self.damping[i])]
+        res.position = [float(x[i])]
+        res.rate = [float(x[2 + i])]
+        res.success, res.status_message = True, "GetJointProperties: got properties"
+        return res
+
+    def _srv_pause(self, req):
+        self._paused = True
+        return self._EmptyResponse()
+
+    def _srv_unpause(self, req):
+        self._paused = False
+        self._anchor = True
+        self._wake.set()
+        return self._EmptyResponse()
+
+    def _srv_reset_simulation(self, req):
+        with self._lock:
+            self.robot.reset()
+            self._k = 0
+            self._rows.clear()
+            self._warned_unstable = False
+            self._cmd_time = [0.0, 0.0]
+            self._cmd_dirty = True  # reapply the held commands to the fresh robot
+            self._anchor = True
+            self._publish_clock()
+        return self._EmptyResponse()
+
+    def _srv_reset_world(self, req):
+        with self._lock:
+            self.robot.set_configuration([0.0, 0.0])
+        return self._EmptyResponse()
+
+    # ----- output -------------------------------------------------------------------------
+    def _stamp(self):
+        return self._rospy.Time.from_sec(self.robot.time)
+
+    def _publish_clock(self) -> None:
+        msg = self._Clock()
+        msg.clock = self._stamp()
+        self.pub_clock.publish(msg)
+        if self._bag is not None:
+            self._bag.write("/clock", msg, msg.clock)
+
+    def _publish_joint_states(self) -> None:
+        t, q, dq, eff = self.robot.joint_state()
+        msg = self._JointState()
+        msg.header.stamp = self._rospy.Time.from_sec(t)
+        msg.name = list(JOINT_NAMES)
+        msg.position = [float(v) for v in q]
+        msg.velocity = [float(v) for v in dq]
+        msg.effort = [float(v) for v in eff]
+        self._last_js_time = t  # before publishing: the answer may arrive before it returns
+        self.pub_js.publish(msg)
+        if self._bag is not None:
+            self._bag.write(JOINT_STATES_TOPIC, msg, msg.header.stamp)
+        x = self.robot.state
+        if not self._warned_unstable and not max(abs(float(v)) for v in x) <= 1e4:
+            self._warned_unstable = True
+            self._rospy.logwarn(f"the robot diverged at t={t:.3f} s (|state| > 1e4 or not "
+                                "finite); reset it with /gazebo/reset_simulation")
+        if self.trajectory_path is None:
+            return
+        # the true state, and the command that held over the interval just ended
+        if self._rows:
+            self._rows[-1] = (*self._rows[-1][:5], *self._u_applied)
+        self._rows.append((float(t), float(x[0]), float(x[1]), float(x[2]), float(x[3]),
+                           *self._u_applied))
+
+    def _drain_bag(self) -> None:
+        while self._bag_queue:
+            topic, msg, t = self._bag_queue.popleft()
+            self._bag.write(topic, msg, self._rospy.Time.from_sec(t))
+
+    def _apply_commands(self) -> None:
+        """Hand the held commands to the robot (after the optional staleness check)."""
+        if self.command_timeout is not None:
+            now = self.robot.time
+            for i in range(2):
+                with self._cmd_lock:
+                    stale = (not self._timed_out[i] and self._cmd[i] != 0.0
+                             and now - self._cmd_time[i] > self.command_timeout)
+                    if stale:
+                        self._timed_out[i] = True
+                        self._cmd[i] = 0.0
+                        self._cmd_dirty = True
+                if stale:
+                    self._rospy.logwarn(f"{COMMAND_TOPICS[i]}: no command for "
+                                        f"{self.command_timeout:g} s of sim time; effort set to "
+                                        "0 (--command-timeout)")
+        if self._cmd_dirty:
+            with self._cmd_lock:
+                self._cmd_dirty = False
+                cmd = (self._cmd[0], self._cmd[1])
+            u = self.robot.set_command(cmd)  # clipped if limited
+            self._u_applied = (float(u[0]), float(u[1]))
+
+    def _tick(self) -> bool:
+        """One physics step (publishing first when on the grid). False when done."""
+        k = self._k
+        if k % self.clock_steps == 0:
+            self._publish_clock()
+        if k % self.js_steps == 0:
+            self._publish_joint_states()
+            if self.progress and k % (self.js_steps * 10) == 0:
+                print(f"progress {self.robot.time:.6f}", flush=True)
+        if self.duration is not None and self.robot.time >= self.duration - self.dt / 2:
+            return False
+        if self._bag is not None:
+            self._drain_bag()
+        self._apply_commands()
+        self.robot.step(1)
+        self._k += 1
+        self._steps_run += 1
+        return True
+
+    # ----- the loop -----------------------------------------------------------------------
+    def spin(self, stop: threading.Event | None = None) -> None:
+        """Run until ``stop`` is set (Ctrl-C, SIGTERM), ROS shuts down or ``duration`` ends."""
+        rospy = self._rospy
+        stop = stop or threading.Event()
+        self._publish_clock()
+        idle_clock = 0.0
+        while not rospy.is_shutdown() and not stop.is_set():
+            if self._paused:
+                # sim time stands still; republish it now and then for late-joining clients
+                now = time.perf_counter()
+                if now - idle_clock > 0.2:
+                    with self._lock:
+                        self._publish_clock()
+                    idle_clock = now
+                self._wake.wait(0.02)
+                self._wake.clear()
+                self._anchor = True
+                continue
+            now = time.perf_counter()
+            if self._anchor:
+                self._anchor = False
+                self._wall0, self._sim0 = now, self.robot.time
+            ahead = (self.robot.time - self._sim0) / self.rtf - (now - self._wall0)
+            if ahead > 0:
+                time.sleep(min(ahead, 0.005))
+                continue
+            if ahead < -_MAX_LAG:
+                # cannot keep up: run slower than asked rather than in catch-up bursts
+                self._stats["reanchors"] += 1
+                self._anchor = True
+            with self._lock:
+                if not self._tick():
+                    break
+
+    def close(self) -> None:
+        """Write the trajectory and close the bag (idempotent)."""
+        if self.trajectory_path is not None:
+            _write_trajectory(self.trajectory_path, self._rows,
+                              meta={"rtf": self.rtf, "timestep": self.dt,
+                                    "rate_hz": 1.0 / (self.js_steps * self.dt),
+                                    "steps": self._steps_run, **self._stats,
+                                    "command_delay_s": _summary(self._delays)},
+                              command_delays=list(self._delays))
+            self.trajectory_path = None
+        if self._bag is not None:
+            self._drain_bag()
+            self._bag.close()
+            self._bag = None
+
+
+def _summary(values) -> dict[str, float | None]:
+    """Median, 95th percentile and max of ``values`` (None when empty)."""
+    v = sorted(values)
+    if not v:
+        return {"median": None, "p95": None, "max": None, "n": 0}
+    return {"median": v[len(v) // 2], "p95": v[min(len(v) - 1, int(0.95 * len(v)))],
+            "max": v[-1], "n": len(v)}
+
+
+def _write_trajectory(path: Path, rows: list[tuple], *, meta: dict,
+                      command_delays: list[float] | None = None) -> None:
+    import numpy as np
+
+    data = np.array(rows, dtype=float).reshape(-1, 7)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, t=data[:, 0], x=data[:, 1:5], u=data[:, 5:7], meta=json.dumps(meta),
+                 command_delays=np.array(command_delays or [], dtype=float))
+    os.replace(tmp, path)
+
+
+def _make_robot(args: argparse.Namespace, urdf: Path | None):
+    try:
+        from ..sim.physics import PhysicsRobot
+    except ImportError as exc:
+        raise NodeError(f"the physics robot is not available: {exc}") from None
+    kw = {"timestep": args.timestep, "noise_std": args.noise_std, "seed": args.seed,
+          "torque_limit": args.torque_limit}
+    if urdf is not None:
+        kw["urdf"] = str(urdf)
+    return PhysicsRobot(**kw)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``rrbot ros`` with parsed ``args`` (see :func:`add_arguments`); exit status."""
+    if args.print_env:
+        return print_env()
+    if args.example_client:
+        print(Path(__file__).with_name("example_client.py"))
+        return 0
+    from .procs import die_with_parent
+
+    die_with_parent()
+    try:
+        from ..params import from_urdf
+        from .master import MasterError, ensure_master, master_uri
+        from .msgs import MsgGenerationError, import_gazebo_msgs
+    except ImportError as exc:
+        print(f"rrbot ros: error: ROS 1 is not installed ({exc}); run "
+              "scripts/install-system-deps.sh and scripts/link-system-ros.sh", file=sys.stderr)
+        return 2
+    try:
+        urdf, urdf_text = _urdf(args.params)
+        damp = from_urdf(urdf, name="urdf") if urdf else from_urdf()
+        _check_grid(args.rate, args.timestep, "--rate")
+        if args.record and not str(args.record).endswith(".bag"):
+            raise NodeError(f"--record {args.record!r}: the file name must end in .bag")
+        import_gazebo_msgs()
+        robot = _make_robot(args, urdf)
+    except (NodeError, MsgGenerationError, ValueError) as exc:
+        print(f"rrbot ros: error: {exc}", file=sys.stderr)
+        return 2
+    if not os.environ.get("ROS_IP") and not os.environ.get("ROS_HOSTNAME"):
+        os.environ["ROS_IP"] = "127.0.0.1"  # loopback only unless the user says otherwise
+    os.environ.setdefault("ROS_MASTER_URI", master_uri())
+    try:
+        own = ensure_master(os.environ["ROS_MASTER_URI"])
+    except MasterError as exc:
+        print(f"rrbot ros: error: {exc}", file=sys.stderr)
+        return 2
+    import rospy
+
+    node = None
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        # rospy's own handler shuts ROS down inside the signal handler, which can deadlock
+        # against a publish in progress; here the loop ends and shutdown runs normally
+        if stop.is_set():
+            os._exit(128 + signum)  # a second Ctrl-C: leave at once
+        stop.set()
+
+    try:
+        # a thread receiving a message waits up to one GIL switch interval (5 ms default)
+        sys.setswitchinterval(0.0005)
+        rospy.init_node("gazebo", anonymous=False, disable_signals=True,
+                        log_level=rospy.WARN if args.quiet else rospy.INFO)
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+        node = SimNode(robot, urdf_text=urdf_text, damping=(damp.damping1, damp.damping2),
+                       rtf=args.rtf, rate_hz=args.rate, command_timeout=args.command_timeout,
+                       paused=args.paused, duration=args.duration, record=args.record,
+                       trajectory=args.trajectory, progress=args.progress)
+        if not args.quiet:
+            print(f"rrbot ros: serving model [{MODEL_NAME}] on {os.environ['ROS_MASTER_URI']}"
+                  f"{' (own master)' if own else ''}: RTF {args.rtf:g}, joint_states "
+                  f"{args.rate:g} Hz{', paused' if args.paused else ''}; Ctrl-C stops",
+                  file=sys.stderr, flush=True)
+        t_wall = time.perf_counter()
+        node.spin(stop)
+        if not args.quiet:
+            el = time.perf_counter() - t_wall
+            print(f"rrbot ros: simulated {robot.time:.2f} s in {el:.2f} s of wall time",
+                  file=sys.stderr, flush=True)
+    except (NodeError, OSError) as exc:
+        print(f"rrbot ros: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if node is not None:
+            node.close()
+        rospy.signal_shutdown("rrbot ros exiting")
+        if own is not None:
+            own.stop()
+    return 0
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Bad options are one line on stderr (what is wrong, where help is), exit 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m rrbot_lab.ros.node [options]`` (same as ``rrbot ros``)."""
+    parser = _OneLineParser(prog="rrbot ros", description=__doc__.split("\n\n")[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
