@@ -250,8 +250,10 @@ def main() -> int:
         report.update(latency_and_jitter(g, trials=args.trials, seconds=args.seconds))
         runs = [lqr_run(g, float(r), K) for r in args.rtfs.split(",")]
         report["lqr_client"] = runs
-        ok = [r["rtf"] for r in runs if r["stabilized"]]
-        report["max_stabilizing_rtf"] = max(ok) if ok else None
+        ok = [r for r in runs if r["stabilized"]]
+        report["max_stabilizing_rtf"] = max(r["rtf"] for r in ok) if ok else None
+        # the simulator runs slower than asked when the machine cannot keep up
+        report["max_stabilizing_achieved_rtf"] = max(r["achieved_rtf"] for r in ok) if ok else None
     finally:
         g.close()
     report["simulate_ros"] = backend_run(K)
@@ -274,7 +276,9 @@ def main() -> int:
               f" (t_conv {r['t_converge']}), achieved RTF {r['achieved_rtf']:.1f}, samples "
               f"{r['samples_seen']}/{r['samples_sent']}, loop delay median {d['median']:.0f} / "
               f"p95 {d['p95']:.0f} / max {d['max']:.0f} ms sim, max|tau| {r['max_abs_tau']}")
-    print(f"fastest RTF at which the rospy LQR client stabilizes: {report['max_stabilizing_rtf']}")
+    print(f"fastest RTF at which the rospy LQR client stabilizes: asked "
+          f"{report['max_stabilizing_rtf']}, achieved {report['max_stabilizing_achieved_rtf']:.1f}"
+          " (the simulator runs slower than asked when the machine cannot keep up)")
     b = report["simulate_ros"]
     print(f"simulate_ros (RTF {b['rtf']:g}), 15 s LQR: {b['wall_s']:.1f} s wall, {b['status']}, "
           f"max deviation from the physics backend {b['max_dev_deg']:.2f} deg, command delay "

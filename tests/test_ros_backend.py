@@ -15,7 +15,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.filterwarnings("ignore::DeprecationWa
 X0 = np.radians([30.0, 45.0, 0.0, 0.0])
 
 
-@pytest.fixture(autouse=True)
+@pytest.fixture(scope="module", autouse=True)
 def _ros():
     require_ros()
 
@@ -167,3 +167,18 @@ def test_a_failing_controller_ends_the_run_with_a_status():
     res = simulate_ros(Exploding(), x0=X0, duration=3.0, rtf=8.0)
     assert res.status.startswith("controller failed at t=0.500 s: RuntimeError: student bug")
     assert res.t[-1] == pytest.approx(0.48)
+
+
+def test_an_observer_controller_measures_positions_only(K):
+    from rrbot_lab.control import linear
+    from rrbot_lab.ros.backend import simulate_ros
+
+    A, B = linear.upward_linearization("course")
+    L = linear.place_observer(A, linear.position_output_matrix(), [-12, -13, -14, -15]).L
+    # ObserverFeedback caches its per-dt matrix exponential with lru_cache: still sendable
+    res = simulate_ros(linear.ObserverFeedback(K, L, A, B), x0=X0, duration=4.0, rtf=8.0)
+    assert res.status == "ok", res.status
+    assert res.signals["y"].shape == (201, 2)  # positions only reached the controller
+    assert np.allclose(res.signals["y"], res.x[:, :2], atol=1e-9)
+    assert np.abs(res.signals["x_hat"][-1] - res.x[-1]).max() < 0.01
+    assert np.degrees(np.abs(res.x[-1, :2])).max() < 1.0

@@ -17,7 +17,7 @@ REFERENCE = Path("/work/shared/reference/gazebo_msgs")
 SET_MODEL_CONFIGURATION_MD5 = "10e3139d3b669c40afc057d38956fff7"
 
 
-@pytest.fixture(autouse=True)
+@pytest.fixture(scope="module", autouse=True)
 def _ros():
     require_ros()
 

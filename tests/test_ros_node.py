@@ -17,9 +17,14 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from ros_support import deg, ros, wait_until  # noqa: F401  (ros: fixture)
+from ros_support import deg, require_ros, ros, wait_until  # noqa: F401  (ros: fixture)
 
 pytestmark = [pytest.mark.ros, pytest.mark.filterwarnings("ignore::DeprecationWarning:rospy")]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _ros():
+    require_ros()
 
 RTF = 5.0
 

@@ -11,9 +11,14 @@ import time
 import numpy as np
 import pytest
 
-from ros_support import SYSTEM_PYTHON, ros, wait_until  # noqa: F401  (ros: fixture)
+from ros_support import SYSTEM_PYTHON, require_ros, ros, wait_until  # noqa: F401  (ros: fixture)
 
 pytestmark = [pytest.mark.ros, pytest.mark.filterwarnings("ignore::DeprecationWarning:rospy")]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _ros():
+    require_ros()
 
 DYING_CLIENT = """
 import time, rospy

@@ -8,9 +8,14 @@ import time
 import numpy as np
 import pytest
 
-from ros_support import ros, wait_until  # noqa: F401  (ros: fixture)
+from ros_support import require_ros, ros, wait_until  # noqa: F401  (ros: fixture)
 
 pytestmark = [pytest.mark.ros, pytest.mark.filterwarnings("ignore::DeprecationWarning:rospy")]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _ros():
+    require_ros()
 
 
 class Clock:

@@ -13,15 +13,27 @@ memory: two processes talk ROS 1 over loopback on a private master,
 Real-time factor
 ----------------
 The controller sees each joint state some wall-clock time after the
-simulator published it and its command reaches the simulator later still;
-at real-time factor r that wall latency δ becomes r·δ of *sim* time. On this
-project's 2-core machines δ is ~1 ms (``benchmarks/bench_ros.py``), so at
-the default :data:`DEFAULT_RTF` = 5 a command lands ~5 ms of sim time after
-its sample, a quarter of the 20 ms sample period, where Gazebo at RTF 1 gives
-~1 ms. Measured with the a2 LQR from (30°, 45°) on the physics robot: joint
-trajectories at RTF 5 stay within 0.5° of the RTF-1 run, and the rospy LQR
-client stabilizes up to RTF ~20 (the bench reports the exact figure).
-Pass ``rtf=1`` for a Gazebo-faithful timing study.
+simulator published it, and its command reaches the simulator later still;
+at real-time factor r that wall latency δ becomes r·δ of *sim* time (1-2 ms
+at RTF 1). Measured on this project's 2-core machines, under
+load (``benchmarks/bench_ros.py``; delay = sim time from a joint_states
+sample to the command answering it, as the simulator sees it):
+
+======  ====================  ===========================================
+RTF     delay median / p95    a2 LQR from (30°, 45°) vs the physics backend
+======  ====================  ===========================================
+1       1-2 / 2 ms            max |Δθ| 0.2-1.1°
+5       3-5 / 5-8 ms          max |Δθ| 0.4-1.8°, 15 s run in ~4.3 s wall
+10      6-7 / 9-10 ms         max |Δθ| 0.6-1.1°
+20      10 / 20 ms            up to 99° once (a command a whole sample late)
+======  ====================  ===========================================
+
+So :data:`DEFAULT_RTF` = 5: commands land within a quarter of the 20 ms
+sample period, results stay within a couple of degrees of the delay-free
+physics backend, and a 15 s run costs ~3 s of simulation plus ~1.5 s of
+process start-up. The rospy LQR client of ``example_client.py`` still
+balances at every RTF tried (1 to 200 asked; the simulator then achieves
+~15-22 on 2 loaded cores). Pass ``rtf=1`` for Gazebo-faithful timing.
 """
 
 from __future__ import annotations
@@ -44,6 +56,7 @@ from ..control.base import Controller
 from ..sim.backends import BackendError
 from ..sim.model_backend import DIVERGENCE_LIMIT
 from ..sim.result import SimResult
+from .controller_node import dump_controller
 from .procs import PARENT_ENV, stop_process
 
 __all__ = ["DEFAULT_RTF", "RosBackendError", "ros_available", "simulate_ros"]
@@ -184,7 +197,7 @@ def simulate_ros(
                               f"{1 / timestep:g} Hz into whole steps (e.g. 50, 100, 500)")
     limit = _limit(torque_limit)
     try:
-        blob = pickle.dumps(controller)
+        blob = dump_controller(controller)
     except Exception as exc:  # pickle raises several types
         raise RosBackendError(
             f"controller {type(controller).__name__} cannot be sent to the controller process "

@@ -25,6 +25,7 @@ here), ``sys_path``, ``x0``, ``duration``, ``out``.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.util
 import io
@@ -38,7 +39,7 @@ from pathlib import Path
 
 from .procs import die_with_parent
 
-__all__ = ["load_controller", "main"]
+__all__ = ["dump_controller", "load_controller", "main"]
 
 #: exit codes
 OK, FAILED, NO_SIM = 0, 1, 3
@@ -90,6 +91,33 @@ class _Unpickler(pickle.Unpickler):
 def load_controller(blob: bytes, modules: dict[str, str]):
     """Unpickle a controller, importing its classes' modules by name or from their files."""
     return _Unpickler(io.BytesIO(blob), modules).load()
+
+
+def rebuild_lru_cache(method, maxsize: int | None, typed: bool):
+    """A fresh ``functools.lru_cache`` around ``method`` (the unpickling side of dump)."""
+    return functools.lru_cache(maxsize=maxsize, typed=typed)(method)
+
+
+class _Pickler(pickle.Pickler):
+    """Pickle, sending ``lru_cache(self.method)`` attributes as "re-wrap the method"."""
+
+    def reducer_override(self, obj):
+        if isinstance(obj, functools._lru_cache_wrapper) and hasattr(
+                getattr(obj, "__wrapped__", None), "__self__"):
+            p = obj.cache_parameters()
+            return rebuild_lru_cache, (obj.__wrapped__, p["maxsize"], p["typed"])
+        return NotImplemented
+
+
+def dump_controller(controller) -> bytes:
+    """Pickle a controller for the controller process (caches of bound methods start empty).
+
+    Raises whatever :mod:`pickle` raises for an object it cannot send (a
+    lambda, an open file, a class defined inside a function).
+    """
+    buf = io.BytesIO()
+    _Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL).dump(controller)
+    return buf.getvalue()
 
 
 def _write_log(out: Path, log: dict) -> None:
