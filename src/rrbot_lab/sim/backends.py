@@ -63,5 +63,6 @@ def simulate(
         except ImportError as exc:
             raise BackendError(f"backend 'ros' needs ROS 1 (rospy) installed: {exc}") from None
         return simulate_ros(controller, x0=x0, duration=duration, rate_hz=rate_hz,
-                            reference=reference, progress=progress, **options)
+                            reference=reference, progress=progress, torque_limit=torque_limit,
+                            noise_std=noise_std, seed=seed, **options)
     raise BackendError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
