@@ -134,3 +134,14 @@ def test_generated_model_is_cached(tmp_path, monkeypatch):
                             check=True)
     assert first.stdout.strip() == "True" and second.stdout.strip() == "False"
     assert len(list(tmp_path.glob("rrbot_model_*.py"))) == 1
+
+
+def test_model_pickles_by_parameters(rng):
+    # controllers holding a model are sent to other processes (ROS backend, lab workers)
+    import pickle
+
+    m = RobotModel(gazebo())
+    m2 = pickle.loads(pickle.dumps(m))
+    q, dq, ddq = (rng.uniform(-2, 2, 2) for _ in range(3))
+    assert m2.params == m.params
+    np.testing.assert_array_equal(m2.inverse_dynamics(q, dq, ddq), m.inverse_dynamics(q, dq, ddq))

@@ -62,6 +62,14 @@ class RobotModel:
         self._p = tuple(float(fields[n]) for n in self._g.PARAM_NAMES)
         self.alpha = np.array(self.params.alpha)
 
+    def __reduce__(self):
+        # pickled by its parameters (the generated functions are rebuilt from the cache):
+        # controllers holding a model can be sent to another process (ROS backend, lab pool)
+        return (RobotModel, (self.params,))
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self.params.name!r})"
+
     # ----- hot path -------------------------------------------------------------------------
     def accel_scalar(self, q1: float, q2: float, dq1: float, dq2: float,
                      u1: float, u2: float) -> tuple[float, float]:
