@@ -55,3 +55,30 @@ def test_bad_input_is_one_line(args, message, tmp_path):
     assert p.returncode == 2
     assert p.stderr.startswith("rrbot: error: ") and message in p.stderr
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
+
+
+def test_negative_values_after_a_design_flag(tmp_path):
+    # `--poles -2,-3,...` (space, negative first value) reaches the design, as users type it
+    p = rrbot("run", "a2-place", "--poles", "-1,-1,-1,-2", "--out", str(tmp_path))
+    assert p.returncode == 2
+    assert "requested 3 times" in p.stderr and "rank(B) = 2" in p.stderr
+
+
+def test_user_controller_file(tmp_path):
+    # a student's controller from a file (README "Your own controller"), via --controller
+    f = tmp_path / "mine.py"
+    f.write_text(
+        "import numpy as np\n"
+        "from rrbot_lab.control.base import Controller\n"
+        "class Mine(Controller):\n"
+        "    def __init__(self, params):\n"
+        "        super().__init__()\n"
+        "        self.K = np.array([[33.48, -6.11, 12.29, 3.93], [9.21, 1.57, 3.65, 1.51]])\n"
+        "    def output(self, t, y, z):\n"
+        "        return -self.K @ y\n")
+    p = rrbot("run", "a2-place", "--controller", f"{f}:Mine", "--json", "--out",
+              str(tmp_path / "o"), "--no-figures", check=True)
+    d = json.loads(p.stdout)
+    assert d["design"] == {"controller": f"{f}:Mine"} and d["passed"] is True
+    bad = rrbot("run", "a2-place", "--controller", f"{f}:Nope", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "has no class 'Nope'" in bad.stderr

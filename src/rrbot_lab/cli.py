@@ -286,12 +286,30 @@ def _no_ros() -> int:
     return 2
 
 
+def _join_negative_values(argv: list[str], flags: set[str]) -> list[str]:
+    """``--poles -2,-3`` → ``--poles=-2,-3``: argparse would take ``-2,-3`` for an option."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if a in flags and nxt is not None and nxt.startswith("-") and len(nxt) > 1 \
+                and (nxt[1].isdigit() or nxt[1] == "."):
+            out.append(f"{a}={nxt}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``rrbot``; returns the exit status."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     errors = _user_errors()
     try:
         parser = build_parser()
+        argv = list(sys.argv[1:] if argv is None else argv)
+        argv = _join_negative_values(argv, {f"--{n}" for n in _design_flags()})
         args = parser.parse_args(argv)
         return int(args.func(args) or 0)
     except errors as exc:
