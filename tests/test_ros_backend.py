@@ -50,10 +50,11 @@ def test_lqr_on_the_ros_backend_stabilizes_like_the_physics_backend(K, lqr_run):
     assert np.diff(res.t) == pytest.approx(0.02)
     assert res.x[0] == pytest.approx(X0, abs=1e-12)
     assert np.degrees(np.abs(res.x[-1])).max() < 0.01
-    # the same law sampled without any transport delay (the physics backend): at the default
-    # RTF commands land a few ms of sim time late, so trajectories agree to a fraction of a degree
+    # the same law on the physics backend: in lockstep (the backend's default) the answer to
+    # sample k acts from sample k, exactly as there, so the two agree to rounding (the same
+    # MuJoCo steps, the same commands), whatever the load on the machine
     phys = simulate_physics(StateFeedback(K), x0=X0, duration=15.0)
-    assert np.degrees(np.abs(res.x[:, :2] - phys.x[:, :2])).max() < 3.0
+    assert np.degrees(np.abs(res.x[:, :2] - phys.x[:, :2])).max() < 1e-6
     # each joint's torque held over interval k is the controller's answer −K y_m to a sample
     # m <= k: m = k when the answer beat the next sample, an older one when it came late (rare:
     # a loaded machine); never a value the controller did not send, never out of order
@@ -64,7 +65,7 @@ def test_lqr_on_the_ros_backend_stabilizes_like_the_physics_backend(K, lqr_run):
         first = next(k for k, mk in enumerate(m) if mk >= 0)
         assert all(res.u[k, j] == 0.0 for k in range(first))  # the zero before any answer
         assert min(m[first:]) >= 0 and all(b >= a for a, b in zip(m, m[1:]))
-        assert np.mean(np.array(m) == np.arange(751)) > 0.9
+        assert np.mean(np.array(m) == np.arange(751)) > 0.99
     assert np.allclose(res.signals["y"], res.x, atol=1e-9)  # no sensor noise configured
     assert res.signals["q_d"].shape == (751, 2)
     assert res.meta["missed_samples"] == 0

@@ -123,6 +123,7 @@ def simulate_ros(
     urdf: str | Path | None = None,
     params=None,
     startup_timeout: float = 60.0,
+    lockstep: float | None = 2.0,
 ) -> SimResult:
     """Run ``controller`` as a ROS node against the ``rrbot ros`` physics robot.
 
@@ -160,6 +161,12 @@ def simulate_ros(
         the physics robot (the URDF).
     startup_timeout : float
         Wall seconds allowed for the two processes to start and connect.
+    lockstep : float or None
+        The simulator waits up to this many wall seconds after each joint_states
+        for the controller's answer (``rrbot ros --lockstep``), so the result does
+        not depend on how loaded the machine is: the command answering sample k
+        acts from sample k on, as on the physics backend. None: free-running,
+        as Gazebo (late answers act late).
 
     Returns
     -------
@@ -221,6 +228,8 @@ def simulate_ros(
                 "--duration", repr(float(duration)), "--rtf", repr(float(rtf)),
                 "--rate", repr(float(rate_hz)), "--timestep", repr(float(timestep)),
                 "--noise-std", repr(float(noise_std)), "--trajectory", str(traj)]
+    if lockstep is not None:
+        node_cmd += ["--lockstep", repr(float(lockstep))]
     if seed is not None:
         node_cmd += ["--seed", str(int(seed))]
     if limit is not None:

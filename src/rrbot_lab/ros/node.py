@@ -142,6 +142,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--command-timeout", type=_positive("--command-timeout"), default=None,
                         metavar="S", help="zero an effort command not renewed for S seconds of "
                                           "sim time (default: hold forever, as Gazebo)")
+    parser.add_argument("--lockstep", type=_positive("--lockstep"), default=None, metavar="S",
+                        help="after each joint_states, wait up to S wall seconds for both "
+                             "joints' answering commands before stepping on (reproducible "
+                             "experiments on a loaded machine; Gazebo never waits: default off)")
     parser.add_argument("--paused", action="store_true",
                         help="start with physics paused (unpause via /gazebo/unpause_physics)")
     parser.add_argument("--duration", type=_positive("--duration"), default=None, metavar="S",
@@ -254,7 +258,8 @@ class SimNode:
                  rate_hz: float = 50.0, clock_hz: float = CLOCK_HZ,
                  command_timeout: float | None = None, paused: bool = False,
                  duration: float | None = None, record: str | Path | None = None,
-                 trajectory: str | Path | None = None, progress: bool = False) -> None:
+                 trajectory: str | Path | None = None, progress: bool = False,
+                 lockstep: float | None = None) -> None:
         import rospy
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
@@ -297,6 +302,14 @@ class SimNode:
         self._stats = {"reanchors": 0}
         self._last_js_time = 0.0  # sim s of the latest joint_states
         self._delays: collections.deque = collections.deque(maxlen=100_000)  # sim s
+        # lockstep: commands answering the latest joint_states, per joint (a controller
+        # that has commanded once is then waited for at every sample, up to `lockstep` s)
+        self.lockstep = lockstep
+        self._answered = threading.Condition(self._cmd_lock)
+        self._js_seq = 0
+        self._cmd_seq = [-1, -1]
+        self._lockstep_live = False
+        self._stats["lockstep_timeouts"] = 0
 
         self._bag = None
         if record:
@@ -351,6 +364,9 @@ class SimNode:
             self._cmd_time[i] = now
             self._timed_out[i] = False
             self._cmd_dirty = True
+            self._cmd_seq[i] = self._js_seq
+            self._lockstep_live = True
+            self._answered.notify_all()
         if self._bag is not None:
             self._bag_queue.append((COMMAND_TOPICS[i], msg, self.robot.time))
 
@@ -450,6 +466,8 @@ class SimNode:
             self._warned_unstable = False
             self._cmd_time = [0.0, 0.0]
             self._cmd_dirty = True  # reapply the held commands to the fresh robot
+            with self._cmd_lock:
+                self._lockstep_live = False
             self._anchor = True
             self._publish_clock()
         return self._EmptyResponse()
@@ -479,6 +497,8 @@ class SimNode:
         msg.velocity = [float(v) for v in dq]
         msg.effort = [float(v) for v in eff]
         self._last_js_time = t  # before publishing: the answer may arrive before it returns
+        with self._cmd_lock:
+            self._js_seq += 1
         self.pub_js.publish(msg)
         if self._bag is not None:
             self._bag.write(JOINT_STATES_TOPIC, msg, msg.header.stamp)
@@ -523,6 +543,17 @@ class SimNode:
             u = self.robot.set_command(cmd)  # clipped if limited
             self._u_applied = (float(u[0]), float(u[1]))
 
+    def _await_answer(self) -> None:
+        """Lockstep: wait (wall clock) until both joints answered the latest joint_states."""
+        with self._cmd_lock:
+            if not self._lockstep_live:
+                return
+            ok = self._answered.wait_for(
+                lambda: min(self._cmd_seq) >= self._js_seq, timeout=self.lockstep)
+            if not ok:
+                self._stats["lockstep_timeouts"] += 1
+        self._anchor = True  # waiting is not lag: pace from here
+
     def _tick(self) -> bool:
         """One physics step (publishing first when on the grid). False when done."""
         k = self._k
@@ -532,6 +563,8 @@ class SimNode:
             self._publish_joint_states()
             if self.progress and k % (self.js_steps * 10) == 0:
                 print(f"progress {self.robot.time:.6f}", flush=True)
+            if self.lockstep is not None:
+                self._await_answer()
         if self.duration is not None and self.robot.time >= self.duration - self.dt / 2:
             return False
         if self._bag is not None:
@@ -686,7 +719,8 @@ def run(args: argparse.Namespace) -> int:
         node = SimNode(robot, urdf_text=urdf_text, damping=(damp.damping1, damp.damping2),
                        rtf=args.rtf, rate_hz=args.rate, command_timeout=args.command_timeout,
                        paused=args.paused, duration=args.duration, record=args.record,
-                       trajectory=args.trajectory, progress=args.progress)
+                       trajectory=args.trajectory, progress=args.progress,
+                       lockstep=args.lockstep)
         if not args.quiet:
             print(f"rrbot ros: serving model [{MODEL_NAME}] on {os.environ['ROS_MASTER_URI']}"
                   f"{' (own master)' if own else ''}: RTF {args.rtf:g}, joint_states "
