@@ -67,6 +67,16 @@ def _fmt(v) -> str:
     return _e(v)
 
 
+def _fmt_named(key: str, v) -> str:
+    """Like _fmt, but pole and eigenvalue lists ([[re, im], …]) read as complex numbers."""
+    from ..model.analysis import format_eigenvalues
+
+    if (("pole" in key or "eig" in key) and isinstance(v, list) and v
+            and all(isinstance(p, list) and len(p) == 2 for p in v)):
+        return _e(format_eigenvalues(np.array([complex(a, b) for a, b in v]), digits=3))
+    return _fmt(v)
+
+
 def _verdict(rep: dict) -> str:
     ok = rep["passed"]
     cls = "pass" if rep["met_expectation"] else "fail"
@@ -142,21 +152,36 @@ def _metrics_table(exp, backends, runs) -> str:
             v = r["report"]["metrics"].get(k) if r and r["report"] else None
             if isinstance(v, list) and len(v) > 12:
                 v = f"({len(v)} values)"
-            cells.append(f"<td>{_fmt(v)}</td>")
+            cells.append(f"<td>{_fmt_named(k, v)}</td>")
         rows.append(f"<tr><td>{_e(k)}</td>{''.join(cells)}</tr>")
     return f"<table><tr><th>metric</th>{head}</tr>" + "".join(rows) + "</table>"
 
 
 def _design_block(exp, backends, runs) -> str:
-    for b in backends:
-        r = runs[exp.id].get(b)
-        if r and r["report"]:
-            d = r["report"]["design"]
-            rows = "".join(f"<tr><td>{_e(k)}</td><td>{_fmt(v)}</td></tr>" for k, v in d.items()
-                           if not (isinstance(v, list) and len(v) > 40))
-            return (f"<table><tr><th>design</th><th>value (design model: "
-                    f"{_e(r['report']['params'])} set)</th></tr>{rows}</table>")
-    return ""
+    reps = {b: r["report"] for b in backends if (r := runs[exp.id].get(b)) and r["report"]}
+    if not reps:
+        return ""
+
+    def shown(d: dict) -> dict:
+        return {k: v for k, v in d.items() if not (isinstance(v, list) and len(v) > 40)}
+
+    designs = {b: shown(rep["design"]) for b, rep in reps.items()}
+    if len({json.dumps(d, sort_keys=True) for d in designs.values()}) == 1:
+        rep = next(iter(reps.values()))
+        rows = "".join(f"<tr><td>{_e(k)}</td><td>{_fmt_named(k, v)}</td></tr>"
+                       for k, v in designs[next(iter(designs))].items())
+        return (f"<table><tr><th>design</th><th>value (design model: "
+                f"{_e(rep['params'])} set)</th></tr>{rows}</table>")
+    # designed differently per backend (a4-fl uses each plant's own parameters)
+    keys: list[str] = []
+    for d in designs.values():
+        keys += [k for k in d if k not in keys]
+    head = "".join(f"<th>{_e(b)} (design model: {_e(reps[b]['params'])} set)</th>"
+                   for b in designs)
+    rows = "".join(f"<tr><td>{_e(k)}</td>"
+                   + "".join(f"<td>{_fmt_named(k, d.get(k))}</td>" for d in designs.values())
+                   + "</tr>" for k in keys)
+    return f"<table><tr><th>design</th>{head}</tr>{rows}</table>"
 
 
 def _gap_notes(exp, runs) -> str:
