@@ -34,11 +34,7 @@ def _load() -> None:
     if _loaded:
         return
     for mod in _MODULES:
-        try:
-            importlib.import_module(f"{__package__}.{mod}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__package__}.{mod}":
-                raise
+        importlib.import_module(f"{__package__}.{mod}")
     _loaded = True
 
 
