@@ -99,7 +99,7 @@ def generate_source() -> str:
         args, doc = FUNCTIONS[name]
         raw = [sp.sympify(e).xreplace(rename) for e in raw]
         # common subexpressions found once, evaluated once
-        reps, reduced = sp.cse(raw, symbols=sp.numbered_symbols("x"), optimizations="basic")
+        reps, reduced = sp.cse(raw, symbols=sp.numbered_symbols("x"))
         lines.append(f"def {name}({args}):")
         lines.append(f'    """Returns {doc}."""')
         lines.append(f"    {', '.join(PARAM_NAMES)} = p")
