@@ -14,6 +14,9 @@ ROS_PKGS=(python3-rospy python3-rosmaster python3-roslaunch python3-rostopic pyt
           ros-sensor-msgs ros-geometry-msgs ros-rosgraph-msgs)
 GL_PKGS=(libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6)
 BROWSER_PKGS=(chromium)
+# a Debian python3 needs python3-venv for `python3 -m venv` (pyenv/python.org builds do not)
+PY_PKGS=()
+"${PYTHON:-python3}" -c "import ensurepip" >/dev/null 2>&1 || PY_PKGS+=(python3-venv)
 
 missing_of() {  # the packages of "$@" that are not installed
   local p
@@ -25,7 +28,7 @@ missing_of() {  # the packages of "$@" that are not installed
 require_ros() { [ "${RRBOT_REQUIRE_ROS:-0}" = 1 ]; }
 
 ros_missing=$(missing_of "${ROS_PKGS[@]}")
-other_missing=$(missing_of "${GL_PKGS[@]}" "${BROWSER_PKGS[@]}")
+other_missing=$(missing_of "${GL_PKGS[@]}" "${BROWSER_PKGS[@]}" "${PY_PKGS[@]}")
 [ -z "$ros_missing$other_missing" ] && exit 0
 
 fail_or_warn() {  # $1: why nothing could be installed
@@ -55,6 +58,8 @@ install_group() {  # $1: group name, rest: packages
     || echo "install-system-deps: could not install $name ($*); related features may skip" >&2
 }
 # shellcheck disable=SC2086  # word splitting of the package lists is intended
+install_group "Python venv" $(missing_of "${PY_PKGS[@]}")
+# shellcheck disable=SC2086
 install_group "ROS 1" $ros_missing
 # shellcheck disable=SC2086
 install_group "offscreen GL" $(missing_of "${GL_PKGS[@]}")
