@@ -27,6 +27,8 @@ def lab(*extra: str) -> tuple[float, dict]:
 def main() -> None:
     wall, summary = lab()
     print(f"rrbot lab (model,physics): {wall:.1f} s wall   target < 60 s")
+    for phase, t in summary["phase_wall_time_s"].items():
+        print(f"  phase {phase:<28} {t:6.2f} s")
     for key, t in sorted(summary["run_wall_time_s"].items(), key=lambda kv: -kv[1]):
         print(f"  {key:<24} {t:6.2f} s")
     print(f"  sum of run times {sum(summary['run_wall_time_s'].values()):.1f} s over "

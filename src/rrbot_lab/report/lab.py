@@ -177,6 +177,7 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
             else:
                 extras["discrepancy"] = res
             bar.update(1)
+        t_phase1 = time.perf_counter()
         # phase 2: figures per experiment, comparisons
         futs2 = {pool.submit(_figure_task, e.id, runs[e.id], str(out), video): e.id
                  for e in exps if any(r["report"] for r in runs[e.id].values())}
@@ -195,7 +196,7 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
                 figures[key] = {"figures": {}, "videos": [], "note": f"figures failed: {exc}"}
             bar.update(1)
     bar.close()
-    wall = time.perf_counter() - t_start
+    t_phase2 = time.perf_counter()
     reports = [r["report"] for e in exps for b in backends
                if (r := runs[e.id].get(b)) and r["report"]]
     for rep in reports:
@@ -211,16 +212,22 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
         "experiments": [e.id for e in exps],
         "all_met_expectation": not misses,
         "misses": misses,
-        "wall_time_s": round(wall, 2),
+        "wall_time_s": round(t_phase2 - t_start, 2),
         "run_wall_time_s": timing,
         "runs": reports,
     }
     if extras.get("discrepancy") and extras["discrepancy"].get("discrepancy"):
         d = extras["discrepancy"]["discrepancy"]
         summary["a1_discrepancy"] = {k: v for k, v in d.items() if k != "figure"}
-    write_json(summary, out / "summary.json")
     index = write_index(out, exps=exps, backends=backends, runs=runs, figures=figures,
                         extras=extras, summary=summary)
+    wall = time.perf_counter() - t_start
+    summary["wall_time_s"] = round(wall, 2)
+    summary["phase_wall_time_s"] = {
+        "runs_equations_discrepancy": round(t_phase1 - t_start, 2),
+        "figures_videos": round(t_phase2 - t_phase1, 2),
+        "report": round(wall - (t_phase2 - t_start), 2)}
+    write_json(summary, out / "summary.json")
     n_ok = sum(1 for r in reports if r["met_expectation"])
     print(f"rrbot lab: {n_ok}/{len(tasks)} runs met their expectation in {wall:.1f} s; "
           f"report: {index}", file=sys.stderr)
