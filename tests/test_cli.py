@@ -49,9 +49,16 @@ def test_run_json_contract(tmp_path):
     (("run", "a1-passive", "--backend", "gazebo"), "unknown backend 'gazebo'; valid: model"),
     (("run", "a1-passive", "--params", "moon"), "unknown parameter set 'moon'; valid: course"),
     (("model", "--params", "moon"), "unknown parameter set 'moon'"),
+    (("run", "a2-lqr", "--rate", "0"), "--rate (Hz) must be a finite number > 0, got '0'"),
+    (("run", "a2-lqr", "--duration", "-1"), "--duration (s) must be a finite number > 0"),
+    (("run", "a2-lqr", "--Q", "1,2"), "--Q needs 4 diagonal entries or 16"),
+    (("run", "a1-passive", "--rho", "3"), "a1-passive does not take --rho"),
+    (("lab", "--jobs", "0"), "--jobs must be a finite number >= 1"),
+    (("lab", "--backends", "model,gazebo"), "unknown backend 'gazebo'"),
+    (("frobnicate",), "invalid choice: 'frobnicate'"),
 ])
 def test_bad_input_is_one_line(args, message, tmp_path):
-    p = rrbot(*args, "--out", str(tmp_path)) if args[0] == "run" else rrbot(*args)
+    p = rrbot(*args, "--out", str(tmp_path)) if args[0] in ("run", "lab") else rrbot(*args)
     assert p.returncode == 2
     assert p.stderr.startswith("rrbot: error: ") and message in p.stderr
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr

@@ -38,6 +38,22 @@ def _design_flags() -> dict[str, str]:
     return {k: v + ")" for k, v in flags.items()}
 
 
+def _number(kind: str, *, minimum: float = 0.0, strict: bool = True):
+    """argparse type: a finite float above ``minimum`` (or at least it, if not strict)."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = float("nan")
+        ok = v > minimum if strict else v >= minimum
+        if not (ok and v == v and abs(v) != float("inf")):
+            rel = ">" if strict else ">="
+            raise argparse.ArgumentTypeError(f"{kind} must be a finite number {rel} {minimum:g}"
+                                             f", got {text!r}")
+        return v
+    return parse
+
+
 def _progress_bar(desc: str, enabled: bool):
     """A tqdm bar on stderr over 0..1 (returns an update callable and a closer)."""
     if not enabled:
@@ -211,15 +227,23 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad argument is one line (what was wrong; where the help is)."""
+
+    def error(self, message: str):  # noqa: D102
+        self.exit(2, f"rrbot: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rrbot``."""
     from .experiments.registry import all_experiments
     from .params import PRESETS
     from .sim.backends import BACKENDS
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="rrbot", description="rrbot-lab: a complete robot-control lab for the RRBot.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                parser_class=_Parser)
 
     p = sub.add_parser("model", help="print the symbolic model, equilibria and linearization")
     p.add_argument("--params", default="course", help=f"parameter set: {', '.join(PRESETS)}")
@@ -239,18 +263,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", action="store_true", help="render MP4 and GIF (MuJoCo, offscreen)")
     p.add_argument("--saturate", action="store_true",
                    help="clip torques to the bounds (default: report violations, don't clip)")
-    p.add_argument("--rate", type=float, default=50.0,
+    p.add_argument("--rate", type=_number("--rate (Hz)"), default=50.0,
                    help="joint-state/control rate of sampled backends, Hz (default 50)")
-    p.add_argument("--noise", type=float, default=0.0,
+    p.add_argument("--noise", type=_number("--noise", strict=False), default=0.0,
                    help="sensor noise std on the physics robot (rad; rad/s scaled)")
     p.add_argument("--seed", type=int, default=0, help="noise seed")
-    p.add_argument("--duration", type=float, default=None, help="override the run length, s")
+    p.add_argument("--duration", type=_number("--duration (s)"), default=None,
+                   help="override the run length, s")
     p.add_argument("--controller", default=None,
                    help="FILE.py:ClassName, your own controller (rrbot_lab.control.base)")
     p.add_argument("--no-figures", action="store_true", help="skip figures (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     for name, help_ in _design_flags().items():
-        p.add_argument(f"--{name}", dest=f"opt_{name}", default=None, help=help_)
+        p.add_argument(f"--{name}", dest=f"opt_{name}", default=None, help=help_,
+                       metavar="VALUES")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("lab", help="run every experiment and write the lab report")
@@ -258,7 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backends", default="model,physics",
                    help="comma-separated backends (default model,physics; add ros)")
     p.add_argument("--video", action="store_true", help="also render videos (physics runs)")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+    p.add_argument("--jobs", type=lambda v: int(_number("--jobs", minimum=1, strict=False)(v)),
+                   default=os.cpu_count() or 1,
                    help="parallel processes (default: all cores)")
     p.add_argument("--only", default=None, help="comma-separated experiment ids (default all)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -321,6 +348,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rrbot: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 - never a traceback for a user; RRBOT_DEBUG shows it
+        if os.environ.get("RRBOT_DEBUG"):
+            raise
+        print(f"rrbot: error: {type(exc).__name__}: {exc} (RRBOT_DEBUG=1 shows the traceback)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
