@@ -13,8 +13,9 @@ bash scripts/install-system-deps.sh
 if [ ! -f "$VENV/.installed" ] || [ pyproject.toml -nt "$VENV/.installed" ]; then
   echo "run.sh: creating $VENV (first use; pinned dependencies)" >&2
   "$PYTHON" -m venv "$VENV"
-  "$VENV/bin/pip" install -q --upgrade pip
-  "$VENV/bin/pip" install -q -e '.[test]'
+  # (this machine's pip.conf may name local indexes that do not exist: hide that noise)
+  "$VENV/bin/pip" install -q --upgrade pip 2>&1 | { grep -v "WARNING: Location" >&2 || true; }
+  "$VENV/bin/pip" install -q -e '.[test]' 2>&1 | { grep -v "WARNING: Location" >&2 || true; }
   bash scripts/link-system-ros.sh "$VENV"
   touch "$VENV/.installed"
 fi

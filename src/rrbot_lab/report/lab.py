@@ -188,6 +188,7 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
                 futs2[pool.submit(_compare_task, name, {g: runs[g] for g in grp},
                                   str(out))] = f"compare-{name}"
         figures: dict[str, dict] = {}
+        bar.set_postfix_str("figures" + (" and videos" if video else ""), refresh=True)
         for fut in as_completed(futs2):
             key = futs2[fut]
             try:
