@@ -145,3 +145,16 @@ def test_model_pickles_by_parameters(rng):
     q, dq, ddq = (rng.uniform(-2, 2, 2) for _ in range(3))
     assert m2.params == m.params
     np.testing.assert_array_equal(m2.inverse_dynamics(q, dq, ddq), m.inverse_dynamics(q, dq, ddq))
+
+
+def test_symbolic_linearization_matches_the_numeric_jacobian():
+    # two routes to A, B at the upward equilibrium: symbolic ∂f/∂x (report) vs generated code
+    from rrbot_lab.model.symbolic import PARAM_NAMES, derive
+
+    s = derive()
+    A_sym, B_sym = s.linearization()
+    p = gazebo()
+    vals = {sym: getattr(p, n) for sym, n in zip(s.params, PARAM_NAMES, strict=True)}
+    A, B = RobotModel(p).jacobian(np.zeros(4), np.zeros(2))
+    np.testing.assert_allclose(np.array(A_sym.subs(vals), dtype=float), A, atol=1e-12)
+    np.testing.assert_allclose(np.array(B_sym.subs(vals), dtype=float), B, atol=1e-12)

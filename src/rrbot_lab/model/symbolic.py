@@ -77,6 +77,16 @@ class SymbolicModel:
             "alpha": self.alpha_def,
         }
 
+    def linearization(self) -> tuple[sp.Matrix, sp.Matrix]:
+        """Jacobian linearization at the upward equilibrium x = 0, u = 0, symbolic.
+
+        Returns A = ∂f/∂x (4×4) and B = ∂f/∂u (4×2) in every physical parameter.
+        """
+        at = {v: 0 for v in (*self.x, *self.u)}
+        A = self.f.jacobian(self.x).subs(at).applyfunc(sp.simplify)
+        B = self.f.jacobian(self.u).subs(at).applyfunc(sp.simplify)
+        return A, B
+
     def as_text(self) -> str:
         """All results as plain text (SymPy's pretty printer, ASCII-safe)."""
         out = []

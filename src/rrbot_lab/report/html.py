@@ -208,15 +208,35 @@ def _gap_notes(exp, runs) -> str:
               "<a href='#causes'>Why model and robot differ</a>.</p>")
 
 
+_EQ_NAMES = {"T": "kinetic energy T", "V": "potential energy V", "M": "inertia matrix M(q)",
+             "C": "Coriolis matrix C(q, q̇) (Christoffel)", "g": "gravity vector g(q)",
+             "D": "damping D", "Y": "regressor Y(q, q̇, q̈)", "alpha": "base parameters α",
+             "f": "state space ẋ = f(x, u)",
+             "A_up": "linearization at the upward equilibrium: A = ∂f/∂x",
+             "B_up": "linearization at the upward equilibrium: B = ∂f/∂u"}
+#: the parts of the symbolic model each assignment uses (shown in its section)
+_ASSIGNMENT_EQS = {1: ("T", "V", "M", "C", "g", "D"), 2: ("A_up", "B_up"), 3: ("A_up", "B_up"),
+                   4: ("M", "C", "g"), 5: ("M", "C", "g"), 6: ("Y", "alpha")}
+
+
+def _assignment_equations(extras, a: int) -> str:
+    eq = extras.get("equations") or {}
+    keys = [k for k in _ASSIGNMENT_EQS.get(a, ()) if k in eq]
+    if not keys:
+        return ""
+    body = "".join(f"<h4>{_e(_EQ_NAMES[k])}</h4><pre>{_e(eq[k]['text'])}</pre>"
+                   f"<details><summary>LaTeX</summary><pre>{_e(eq[k]['latex'])}</pre></details>"
+                   for k in keys)
+    return ("<details><summary>Equations used in this assignment (from the symbolic "
+            f"model)</summary>{body}</details>")
+
+
 def _equations(extras) -> str:
     eq = extras.get("equations")
     if not eq:
         return ""
     parts = []
-    names = {"T": "kinetic energy T", "V": "potential energy V", "M": "inertia matrix M(q)",
-             "C": "Coriolis matrix C(q, q̇) (Christoffel)", "g": "gravity vector g(q)",
-             "D": "damping D", "Y": "regressor Y(q, q̇, q̈)", "alpha": "base parameters α",
-             "f": "state space ẋ = f(x, u)"}
+    names = _EQ_NAMES
     for k in ("M", "C", "g", "D", "Y", "alpha", "T", "V", "f"):
         if k not in eq:
             continue
@@ -318,6 +338,7 @@ def write_index(out: Path, *, exps, backends, runs, figures, extras, summary) ->
         by_assignment.setdefault(e.assignment, []).append(e)
     for a, group in sorted(by_assignment.items()):
         parts.append(f"<h2 id='assignment-{a}'>Assignment {a}</h2>")
+        parts.append(_assignment_equations(extras, a))
         for e in group:
             parts.append(f"<h3 id='{e.id}'>{_e(e.id)}: {_e(e.title)}</h3>")
             if e.summary:

@@ -110,8 +110,10 @@ def _equations_task() -> dict:
 
     s = derive()
     eq = s.equations()
+    eq["A_up"], eq["B_up"] = s.linearization()
+    tex = s.as_latex()
     return {"equations": {k: {"text": sp.pretty(v, use_unicode=True, wrap_line=False),
-                              "latex": sp.latex(v)} for k, v in eq.items()}}
+                              "latex": tex.get(k) or sp.latex(v)} for k, v in eq.items()}}
 
 
 def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 2,
