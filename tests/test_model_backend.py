@@ -73,3 +73,36 @@ def test_diverging_run_stops_early_with_reason():
     r = simulate_model(_Unstable(), params="course", x0=X0, duration=15.0)
     assert r.status.startswith("diverged at t=")
     assert r.t[-1] < 15.0 and np.all(np.isfinite(r.x))
+
+
+class _NanTorque(Controller):
+    """A broken user controller: NaN torque after 1 s."""
+
+    def output(self, t, y, z):
+        return np.array([np.nan, 0.0]) if t > 1.0 else np.zeros(2)
+
+
+class _NanState(Controller):
+    """A broken user controller: NaN in its own initial state."""
+
+    def initial_state(self):
+        return np.full(2, np.nan)
+
+    def output(self, t, y, z):
+        return np.zeros(2)
+
+    def derivative(self, t, y, z, u, ddq=None):
+        return np.zeros(2)
+
+
+@pytest.mark.parametrize(("ctrl", "reason"), [
+    (_NanTorque(), "step size underflow at t=1"),
+    (_NanState(), "non-finite initial state or derivative at t=0 s"),
+])
+def test_non_finite_controller_stops_quickly_with_reason(ctrl, reason):
+    import time
+
+    t0 = time.perf_counter()
+    r = simulate_model(ctrl, params="course", x0=X0, duration=15.0)
+    assert r.status.startswith(reason) and time.perf_counter() - t0 < 5.0
+    assert len(r.t) >= 1 and np.all(np.isfinite(r.x))

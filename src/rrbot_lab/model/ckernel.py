@@ -75,7 +75,7 @@ int dp45(const double *p, double u1, double u2, const double *y0, double t0, dou
   while (ko < nte && te[ko] <= t0 + 1e-12) { for (i = 0; i < n; i++) out[4*ko+i] = y[i]; ko++; }
   double t = t0;
   while (t < tf - 1e-12 * fmax(1.0, fabs(tf))) {
-    if (h < 1e-12 * fmax(1.0, fabs(t))) { status = 2; break; }
+    if (!(h >= 1e-12 * fmax(1.0, fabs(t)))) { status = 2; break; }  /* also a NaN step */
     if (h > tf - t) h = tf - t;
     for (i = 0; i < n; i++) ys[i] = y[i] + h*a21*k1[i];
     f(ys, u1, u2, p, k2);

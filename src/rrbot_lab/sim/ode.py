@@ -97,6 +97,10 @@ def dopri45(
     n = len(y)
     f0 = list(fun(t0, y))
     n_evals = 1
+    if not all(math.isfinite(v) for v in (*y, *f0)):
+        first = [float(t_eval[0])] if len(t_eval) and t_eval[0] <= t0 + 1e-12 else []
+        return OdeSolution(first, [list(y)] * len(first), 0, 0, n_evals,
+                           f"non-finite initial state or derivative at t={t0:g} s")
     # starting step (Hairer et al. §II.4)
     sc = [atol + abs(v) * rtol for v in y]
     d0 = math.sqrt(sum((y[i] / sc[i]) ** 2 for i in range(n)) / n)
@@ -129,7 +133,7 @@ def dopri45(
     e1, _, e3, e4, e5, e6, e7 = _E
     d1, d3, d4, d5, d6, d7 = _D
     while t < tf - 1e-12 * max(1.0, abs(tf)):
-        if h < 1e-12 * max(1.0, abs(t)):
+        if not h >= 1e-12 * max(1.0, abs(t)):  # (also catches a NaN step)
             status = f"step size underflow at t={t:.4g} s"
             break
         h = min(h, tf - t)
