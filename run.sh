@@ -24,7 +24,7 @@ cmd=${1:-lab}
 shift || true
 case "$cmd" in
   lab)  exec "$VENV/bin/rrbot" lab "$@" ;;
-  test) "$VENV/bin/ruff" check src tests benchmarks
+  test) "$VENV/bin/ruff" check src tests benchmarks examples
         exec "$VENV/bin/python" -m pytest -q "$@" ;;
   *)    echo "usage: ./run.sh lab|test [args]" >&2; exit 2 ;;
 esac

@@ -89,3 +89,14 @@ def test_user_controller_file(tmp_path):
     assert d["design"] == {"controller": f"{f}:Mine"} and d["passed"] is True
     bad = rrbot("run", "a2-place", "--controller", f"{f}:Nope", "--out", str(tmp_path))
     assert bad.returncode == 2 and "has no class 'Nope'" in bad.stderr
+
+
+def test_the_shipped_example_controllers_run(tmp_path):
+    # README: `rrbot run a2-place --controller examples/my_controller.py:MyStateFeedback`
+    from pathlib import Path
+
+    ex = Path(__file__).resolve().parent.parent / "examples" / "my_controller.py"
+    for cls, passes in (("MyStateFeedback", True), ("IntegralAction", True)):
+        p = rrbot("run", "a2-place", "--controller", f"{ex}:{cls}", "--json", "--no-figures",
+                  "--out", str(tmp_path))
+        assert json.loads(p.stdout)["passed"] is passes, (cls, p.stderr)
