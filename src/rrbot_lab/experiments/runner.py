@@ -92,8 +92,8 @@ def load_user_controller(spec: str, params: RobotParams) -> Controller:
     return ctrl
 
 
-def _energy_checks(exp: Experiment, result: SimResult, plant: RobotParams) -> dict[str, Check]:
-    E = RobotModel(plant).total_energy(result.x)
+def _energy_checks(E: np.ndarray, plant: RobotParams) -> dict[str, Check]:
+    """Energy conserved (undamped plant) or non-increasing (damped), from E(t) of shape (N,)."""
     damped = plant.damping1 > 0 or plant.damping2 > 0
     if not damped:
         drift = float(np.max(np.abs(E - E[0])) / max(abs(E[0]), 1e-12))
@@ -102,7 +102,7 @@ def _energy_checks(exp: Experiment, result: SimResult, plant: RobotParams) -> di
     return {"energy_decreasing": Check(rise, ENERGY_RISE_LIMIT, rise <= ENERGY_RISE_LIMIT)}
 
 
-def judge(exp: Experiment, result: SimResult, design: dict, *, backend: str,
+def judge(exp: Experiment, result: SimResult, design: dict, *,
           plant: RobotParams) -> tuple[dict[str, Check], dict[str, Any]]:
     """The spec checks (name -> Check) and metrics of a finished run (DESIGN.md)."""
     checks: dict[str, Check] = {
@@ -111,8 +111,8 @@ def judge(exp: Experiment, result: SimResult, design: dict, *, backend: str,
     metrics_: dict[str, Any] = {}
     tau = metrics.max_abs_tau(result)
     if exp.kind == "passive":
-        checks.update(_energy_checks(exp, result, plant))
         E = RobotModel(plant).total_energy(result.x)
+        checks.update(_energy_checks(E, plant))
         metrics_["energy_J"] = [float(E[0]), float(E[-1])]
     else:
         tol = metrics.REGULATION_TOL if exp.kind == "regulation" else metrics.TRACKING_TOL
@@ -124,7 +124,7 @@ def judge(exp: Experiment, result: SimResult, design: dict, *, backend: str,
         checks["max_abs_tau2"] = Check(tau[1], b2, tau[1] <= b2)
         metrics_["t_converge_s"] = tc
         metrics_["rms_error_deg"] = metrics.rms_error_deg(result)
-        e, de = metrics.tracking_errors(result)
+        e, _ = metrics.tracking_errors(result)
         metrics_["final_error_deg"] = np.degrees(np.abs(e[-1])).tolist()
         metrics_["chattering_Nm_per_s"] = metrics.chattering(result)
     if exp.extra_checks is not None:
@@ -201,7 +201,7 @@ def run_experiment(
         **({**exp.model_options, **(backend_options or {})} if backend == "model"
            else dict(backend_options or {})),
     )
-    checks, metrics_ = judge(exp, result, design, backend=backend, plant=plant)
+    checks, metrics_ = judge(exp, result, design, plant=plant)
     passed = all(c.passed for c in checks.values())
     report = {
         "experiment": exp.id,
