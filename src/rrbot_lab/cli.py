@@ -75,6 +75,7 @@ def cmd_model(args: argparse.Namespace) -> int:
     """Print the symbolic model, equilibria, linearization and controllability."""
     import numpy as np
 
+    from .control.linear import position_output_matrix
     from .model.analysis import (
         controllability,
         equilibria,
@@ -83,21 +84,23 @@ def cmd_model(args: argparse.Namespace) -> int:
         observability,
     )
     from .model.numeric import RobotModel
+    from .model.symbolic import derive
     from .params import get_params
 
     params = get_params(args.params)
+    sym = derive()
+    if args.latex:
+        for name, tex in sym.as_latex().items():
+            print(f"% {name}\n{name} = {tex}\n")
+        return 0
     model = RobotModel(params)
     eqs = equilibria(params)
     A, B = linearize(model)
     ctrb, rank, _ = controllability(A, B)
-    C_pos = np.hstack([np.eye(2), np.zeros((2, 2))])
-    obsv, orank, _ = observability(A, C_pos)
+    obsv, orank, _ = observability(A, position_output_matrix(2))
     if args.json:
-        from .model.symbolic import derive
-
-        sym = derive()
         out = {
-            "params": {k: v for k, v in params.as_dict().items()},
+            "params": params.as_dict(),
             "alpha": list(params.alpha),
             "equilibria": [{"q": e.q.tolist(), "name": e.name,
                             "eigenvalues": [[float(v.real), float(v.imag)] for v in e.eigenvalues],
@@ -111,13 +114,6 @@ def cmd_model(args: argparse.Namespace) -> int:
             "latex": sym.as_latex(),
         }
         print(json.dumps(out))
-        return 0
-    from .model.symbolic import derive
-
-    sym = derive()
-    if args.latex:
-        for name, tex in sym.as_latex().items():
-            print(f"% {name}\n{name} = {tex}\n")
         return 0
     p = params.as_dict()
     print(f"RRBot model, parameter set {params.name!r}:")
@@ -171,18 +167,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     finally:
         close()
-    write_run(outcome, args.out, figures=not args.no_figures)
-    if args.video:
+    if args.video:  # before write_run, so the run's JSON lists the videos (written once)
         from .report.video import VideoUnavailable, render_video
 
         try:
             paths = render_video(outcome.result, Path(args.out) / exp.id / f"{args.backend}-video")
             outcome.report["artifacts"].extend(str(p) for p in paths)
-            from .report.artifacts import write_json
-
-            write_json(outcome.report, Path(args.out) / exp.id / f"{args.backend}.json")
         except VideoUnavailable as exc:
             print(f"rrbot: video skipped: {exc}", file=sys.stderr)
+    write_run(outcome, args.out, figures=not args.no_figures)
     rep = outcome.report
     if args.json:
         print(json.dumps(rep))
