@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.analysis import format_eigenvalues
 from ..sim.result import atomic_write_text
 
 __all__ = ["write_index"]
@@ -67,10 +68,21 @@ def _fmt(v) -> str:
     return _e(v)
 
 
+def _reports(exp_id: str, backends, runs) -> dict[str, dict]:
+    """The finished runs' JSON reports of one experiment, by backend (crashed runs left out)."""
+    return {b: r["report"] for b in backends if (r := runs[exp_id].get(b)) and r["report"]}
+
+
+def _union_keys(reps: dict[str, dict], field: str) -> list[str]:
+    """The keys of ``rep[field]`` over all reports, in first-seen order."""
+    keys: list[str] = []
+    for rep in reps.values():
+        keys += [k for k in rep[field] if k not in keys]
+    return keys
+
+
 def _fmt_named(key: str, v) -> str:
     """Like _fmt, but pole and eigenvalue lists ([[re, im], …]) read as complex numbers."""
-    from ..model.analysis import format_eigenvalues
-
     if (("pole" in key or "eig" in key) and isinstance(v, list) and v
             and all(isinstance(p, list) and len(p) == 2 for p in v)):
         return _e(format_eigenvalues(np.array([complex(a, b) for a, b in v]), digits=3))
@@ -112,19 +124,14 @@ def _summary_table(exps, backends, runs) -> str:
 
 
 def _checks_table(exp, backends, runs) -> str:
-    names: list[str] = []
-    for b in backends:
-        r = runs[exp.id].get(b)
-        if r and r["report"]:
-            names += [k for k in r["report"]["checks"] if k not in names]
+    reps = _reports(exp.id, backends, runs)
     head = "".join(f"<th>{_e(b)}</th>" for b in backends)
     rows = []
-    for n in names:
+    for n in _union_keys(reps, "checks"):
         limit = None
         cells = []
         for b in backends:
-            r = runs[exp.id].get(b)
-            c = (r["report"]["checks"].get(n) if r and r["report"] else None)
+            c = reps[b]["checks"].get(n) if b in reps else None
             if c is None:
                 cells.append("<td>—</td>")
                 continue
@@ -136,11 +143,8 @@ def _checks_table(exp, backends, runs) -> str:
 
 
 def _metrics_table(exp, backends, runs) -> str:
-    keys: list[str] = []
-    for b in backends:
-        r = runs[exp.id].get(b)
-        if r and r["report"]:
-            keys += [k for k in r["report"]["metrics"] if k not in keys]
+    reps = _reports(exp.id, backends, runs)
+    keys = _union_keys(reps, "metrics")
     if not keys:
         return ""
     head = "".join(f"<th>{_e(b)}</th>" for b in backends)
@@ -148,8 +152,7 @@ def _metrics_table(exp, backends, runs) -> str:
     for k in keys:
         cells = []
         for b in backends:
-            r = runs[exp.id].get(b)
-            v = r["report"]["metrics"].get(k) if r and r["report"] else None
+            v = reps[b]["metrics"].get(k) if b in reps else None
             if isinstance(v, list) and len(v) > 12:
                 v = f"({len(v)} values)"
             cells.append(f"<td>{_fmt_named(k, v)}</td>")
@@ -158,7 +161,7 @@ def _metrics_table(exp, backends, runs) -> str:
 
 
 def _design_block(exp, backends, runs) -> str:
-    reps = {b: r["report"] for b in backends if (r := runs[exp.id].get(b)) and r["report"]}
+    reps = _reports(exp.id, backends, runs)
     if not reps:
         return ""
 
@@ -173,9 +176,7 @@ def _design_block(exp, backends, runs) -> str:
         return (f"<table><tr><th>design</th><th>value (design model: "
                 f"{_e(rep['params'])} set)</th></tr>{rows}</table>")
     # designed differently per backend (a4-fl uses each plant's own parameters)
-    keys: list[str] = []
-    for d in designs.values():
-        keys += [k for k in d if k not in keys]
+    keys = _union_keys({b: {"design": d} for b, d in designs.items()}, "design")
     head = "".join(f"<th>{_e(b)} (design model: {_e(reps[b]['params'])} set)</th>"
                    for b in designs)
     rows = "".join(f"<tr><td>{_e(k)}</td>"
@@ -185,10 +186,10 @@ def _design_block(exp, backends, runs) -> str:
 
 
 def _gap_notes(exp, runs) -> str:
-    m, p = runs[exp.id].get("model"), runs[exp.id].get("physics")
-    if not (m and p and m["report"] and p["report"]):
+    reps = _reports(exp.id, ("model", "physics"), runs)
+    if len(reps) < 2:
         return ""
-    mr, pr = m["report"], p["report"]
+    mr, pr = reps["model"], reps["physics"]
     lines = []
     if exp.kind != "passive":
         tcm, tcp = mr.get("t_converge_s"), pr.get("t_converge_s")
@@ -253,7 +254,7 @@ def _equations(extras) -> str:
 
 
 def _model_section() -> str:
-    from ..model.analysis import equilibria, format_eigenvalues
+    from ..model.analysis import equilibria
     from ..params import course, gazebo
 
     rows = []
