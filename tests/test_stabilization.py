@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 
+from experiment_support import run_grid
 from rrbot_lab.cli import main
 from rrbot_lab.control.linear import lqr, place, upward_linearization
 from rrbot_lab.experiments.base import DesignError
@@ -45,13 +46,7 @@ MEASURED = {
 
 @pytest.fixture(scope="module")
 def runs():
-    out, wall = {}, {}
-    for e in EXPS:
-        for b in BACKENDS:
-            t0 = time.perf_counter()
-            out[e, b] = run_experiment(e, backend=b)
-            wall[e, b] = time.perf_counter() - t0
-    return out, wall
+    return run_grid(EXPS, BACKENDS)
 
 
 def _sorted(z):

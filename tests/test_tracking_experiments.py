@@ -9,12 +9,11 @@ differences.
 
 from __future__ import annotations
 
-import time
-
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
+from experiment_support import run_grid
 from rrbot_lab.experiments.base import DesignError
 from rrbot_lab.experiments.registry import get
 from rrbot_lab.experiments.runner import run_experiment
@@ -29,13 +28,7 @@ WALL_LIMIT_S = 5.0
 
 @pytest.fixture(scope="module")
 def runs():
-    out, wall = {}, {}
-    for e in IDS:
-        for b in BACKENDS:
-            t0 = time.perf_counter()
-            out[e, b] = run_experiment(e, backend=b)
-            wall[e, b] = time.perf_counter() - t0
-    return out, wall
+    return run_grid(IDS, BACKENDS)
 
 
 def test_declarations():
