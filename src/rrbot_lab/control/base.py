@@ -34,7 +34,15 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-__all__ = ["Controller", "ZeroController", "rk4_advance"]
+__all__ = ["ControlDesignError", "Controller", "ZeroController", "rk4_advance"]
+
+
+class ControlDesignError(ValueError):
+    """A controller design that cannot be made (one line: what is wrong, what would work).
+
+    Each control law's design errors subclass it; the experiment runner turns any
+    of them into the one-line error a user sees.
+    """
 
 
 def rk4_advance(deriv, t: float, z: np.ndarray, dt: float, *, substeps: int = 1) -> np.ndarray:

@@ -44,7 +44,7 @@ import scipy.linalg as sla
 
 from ..model.numeric import RobotModel
 from ..params import RobotParams, get_params
-from .base import Controller
+from .base import ControlDesignError, Controller
 from .trajectory import CubicTrajectory
 
 __all__ = [
@@ -63,7 +63,7 @@ DEFAULT_POLES = (-3.0, -3.0, -4.0, -4.0)
 _TWO_PI = 2.0 * math.pi
 
 
-class TrackingDesignError(ValueError):
+class TrackingDesignError(ControlDesignError):
     """A tracking design that cannot be made (one line: what is wrong, what would work)."""
 
 

@@ -43,7 +43,7 @@ from scipy.signal import place_poles
 
 from ..model.numeric import RobotModel, wrap
 from ..params import RobotParams
-from .base import Controller
+from .base import ControlDesignError, Controller
 
 __all__ = [
     "GainDesignError",
@@ -67,7 +67,7 @@ POLE_RTOL = 1e-6
 REPEAT_RTOL = 1e-9
 
 
-class GainDesignError(ValueError):
+class GainDesignError(ControlDesignError):
     """A design that cannot be made (one line: what is wrong, what would work)."""
 
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..control.base import Controller
+from ..control.base import ControlDesignError, Controller
 from ..model.numeric import RobotModel
 from ..params import RobotParams, get_params
 from ..sim import metrics
@@ -187,7 +187,10 @@ def run_experiment(
         valid = ", ".join(f"--{o.name}" for o in exp.options) or "none"
         raise DesignError(f"{exp.id} does not take {', '.join('--' + u for u in sorted(unknown))}"
                           f"; its design options: {valid}")
-    ctrl, design = exp.build(design_params, options)
+    try:
+        ctrl, design = exp.build(design_params, options)
+    except ControlDesignError as exc:  # any control law's design error: the user's one line
+        raise DesignError(str(exc)) from None
     if controller:
         ctrl = load_user_controller(controller, design_params)
         design = {"controller": controller}

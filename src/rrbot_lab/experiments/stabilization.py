@@ -69,13 +69,11 @@ reach.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from ..control.linear import (
-    GainDesignError,
     ObserverFeedback,
     StateFeedback,
     StateFeedbackDesign,
@@ -170,18 +168,6 @@ def _pairs(ev) -> list[list[float]]:
     return [[float(np.real(z)), float(np.imag(z))] for z in np.asarray(ev, dtype=complex)]
 
 
-def _design_errors(fn: Callable) -> Callable:
-    """Turn the control layer's GainDesignError into the experiments' one-line DesignError."""
-    def wrapped(params: RobotParams, options: dict):
-        try:
-            return fn(params, options)
-        except GainDesignError as exc:
-            raise DesignError(str(exc)) from None
-    wrapped.__name__ = fn.__name__
-    wrapped.__doc__ = fn.__doc__
-    return wrapped
-
-
 def _linearization(params: RobotParams) -> tuple[np.ndarray, np.ndarray, dict]:
     A, B = upward_linearization(params)
     record = {"design_params": params.name,
@@ -207,7 +193,6 @@ def _feedback_gain(A: np.ndarray, B: np.ndarray, options: dict, *,
     return d, rec
 
 
-@_design_errors
 def build_place(params: RobotParams, options: dict) -> tuple[StateFeedback, dict]:
     """a2-place: u = −K x with eig(A − BK) at ``--poles`` (default PLACE_POLES)."""
     A, B, record = _linearization(params)
@@ -215,7 +200,6 @@ def build_place(params: RobotParams, options: dict) -> tuple[StateFeedback, dict
     return StateFeedback(d.K), {"method": "place", **record, **rec}
 
 
-@_design_errors
 def build_lqr(params: RobotParams, options: dict) -> tuple[StateFeedback, dict]:
     """a2-lqr: u = −K x, K = R⁻¹BᵀP (defaults LQR_Q, LQR_R)."""
     A, B, record = _linearization(params)
@@ -224,7 +208,6 @@ def build_lqr(params: RobotParams, options: dict) -> tuple[StateFeedback, dict]:
     return StateFeedback(d.K), {"method": "lqr", **record, **rec}
 
 
-@_design_errors
 def build_observer(params: RobotParams, options: dict) -> tuple[ObserverFeedback, dict]:
     """a3-observer: u = −K x̂ with a full-state observer on the measured positions."""
     A, B, record = _linearization(params)

@@ -89,7 +89,6 @@ from ..control.adaptive import (
 from ..control.computed_torque import (
     DEFAULT_POLES,
     ComputedTorque,
-    TrackingDesignError,
     outer_loop,
 )
 from ..control.robust import (
@@ -159,18 +158,6 @@ GAMMA = Option("Gamma", "diagonal of the adaptation weight Γ, 5 values, e.g. 10
                lambda s: parse_floats(s, n=5, what="Gamma"))
 
 
-def _design_errors(fn):
-    """Turn the control layer's TrackingDesignError into the experiments' DesignError."""
-    def wrapped(params: RobotParams, options: dict):
-        try:
-            return fn(params, options)
-        except TrackingDesignError as exc:
-            raise DesignError(str(exc)) from None
-    wrapped.__doc__ = fn.__doc__
-    wrapped.__name__ = fn.__name__
-    return wrapped
-
-
 def _poles(options: dict):
     return options.get("poles", DEFAULT_POLES)
 
@@ -181,7 +168,6 @@ def _model_record(p: RobotParams) -> dict:
 
 
 # ----- builds -------------------------------------------------------------------------------
-@_design_errors
 def build_fl(params: RobotParams, options: dict):
     """a4-fl: computed torque with the design model."""
     outer = outer_loop(_poles(options))
@@ -189,7 +175,6 @@ def build_fl(params: RobotParams, options: dict):
     return ctrl, {**outer.as_dict(), **_model_record(params), "law": "computed torque"}
 
 
-@_design_errors
 def build_fl_nominal(params: RobotParams, options: dict):
     """a5-nominal: computed torque with the nominal model (m̂ = 0.75 kg, Î = 0.063 kg·m²)."""
     outer = outer_loop(_poles(options))
@@ -208,14 +193,12 @@ def _robust(params: RobotParams, options: dict, *, phi: float):
                   "inertia": nom.I1}
 
 
-@_design_errors
 def build_robust(params: RobotParams, options: dict):
     """a5-robust: nominal inverse dynamics + unit-vector robust term (φ = 0)."""
     ctrl, design = _robust(params, options, phi=0.0)
     return ctrl, {**design, "law": "robust inverse dynamics (unit vector)"}
 
 
-@_design_errors
 def build_robust_bl(params: RobotParams, options: dict):
     """a5-robust-bl: nominal inverse dynamics + robust term with a boundary layer."""
     ctrl, design = _robust(params, options, phi=options.get("phi", A5_PHI))
@@ -237,14 +220,12 @@ def _adaptive(params: RobotParams, options: dict, *, adapt: bool):
     return ctrl, rec
 
 
-@_design_errors
 def build_adaptive_nominal(params: RobotParams, options: dict):
     """a6-nominal: inverse dynamics with α̂ frozen at 0.75 α."""
     ctrl, design = _adaptive(params, options, adapt=False)
     return ctrl, {**design, "law": "inverse dynamics, α̂ = 0.75 α fixed"}
 
 
-@_design_errors
 def build_adaptive(params: RobotParams, options: dict):
     """a6-adaptive: adaptive inverse dynamics."""
     ctrl, design = _adaptive(params, options, adapt=True)
