@@ -146,11 +146,10 @@ def _parse_x_hat0(text: str) -> str:
 
 
 POLES = Option("poles", "closed-loop poles of A − BK, 4 values, complex as -0.5+1.4j "
-                        "(e.g. --poles=-0.5+1.4j,-0.5-1.4j,-4.5+1.5j,-4.5-1.5j; a value "
-                        "starting with '-' needs the '=')",
+                        "(e.g. --poles -0.5+1.4j,-0.5-1.4j,-4.5+1.5j,-4.5-1.5j)",
                parse=lambda t: parse_poles(t, n=4, what="--poles"))
 OBSERVER_POLES_OPT = Option("observer-poles", "observer poles of A − LC, 4 values "
-                                              "(e.g. --observer-poles=-30,-31,-32,-33)",
+                                              "(e.g. --observer-poles -30,-31,-32,-33)",
                             parse=lambda t: parse_poles(t, n=4, what="--observer-poles"))
 Q_OPT = Option("Q", "LQR state weight: 4 diagonal entries or 16 (row-major 4x4), "
                     "e.g. 10,10,1,1",
