@@ -82,11 +82,9 @@ def simulate_model(
     z0 = np.asarray(controller.state, dtype=float)
     nz = z0.size
     lim = None if torque_limit is None else (float(torque_limit[0]), float(torque_limit[1]))
-    positions_only = controller.measures == "positions"
     needs_acc = controller.needs_acceleration
 
-    def torque(t: float, x: np.ndarray, z: np.ndarray) -> tuple[float, float]:
-        y = x[:2] if positions_only else x
+    def torque(t: float, y: np.ndarray, z: np.ndarray) -> tuple[float, float]:
         u = controller.output(t, y, z)
         u1, u2 = float(u[0]), float(u[1])
         if lim is not None:
@@ -96,13 +94,12 @@ def simulate_model(
 
     def _rhs(t: float, s: list[float]) -> list[float]:
         q1, q2, dq1, dq2 = s[0], s[1], s[2], s[3]
-        x = np.array(s[:4])
+        y = _measure(controller, np.array(s[:4]))
         z = np.array(s[4:]) if nz else z0
-        u1, u2 = torque(t, x, z)
+        u1, u2 = torque(t, y, z)
         a1, a2 = accel(q1, q2, dq1, dq2, u1, u2)
         if not nz:
             return [dq1, dq2, a1, a2]
-        y = x[:2] if positions_only else x
         zd = controller.derivative(t, y, z, np.array([u1, u2]),
                                    np.array([a1, a2]) if needs_acc else None)
         return [dq1, dq2, a1, a2, *np.asarray(zd, dtype=float).tolist()]
@@ -151,7 +148,8 @@ def simulate_model(
         progress(1.0)
     X, Z = S[:, :4], S[:, 4:]
     U = np.zeros((len(t), 2)) if passive else np.array(
-        [torque(ti, xi, zi if nz else z0) for ti, xi, zi in zip(t, X, Z, strict=True)])
+        [torque(ti, _measure(controller, xi), zi if nz else z0)
+         for ti, xi, zi in zip(t, X, Z, strict=True)])
     signals: dict[str, np.ndarray] = {}
     if nz:
         signals["z"] = Z
