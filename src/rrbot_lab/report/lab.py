@@ -16,7 +16,11 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-__all__ = ["run_lab"]
+__all__ = ["COMPARISONS", "run_lab"]
+
+#: cross-experiment comparison figures: name -> experiments (figures_tracking.compare_<name>)
+COMPARISONS = {"a5": ("a5-nominal", "a5-robust", "a5-robust-bl"),
+               "a6": ("a6-nominal", "a6-adaptive")}
 
 
 def _init_worker() -> None:
@@ -152,9 +156,7 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
     tasks = [(e.id, b) for e in exps for b in backends]
     # sampled ROS runs need wall-clock time: start them first so they overlap the rest
     tasks.sort(key=lambda eb: (eb[1] != "ros", eb[1] != "physics"))
-    n_compare = sum(1 for grp in (("a5-nominal", "a5-robust", "a5-robust-bl"),
-                                  ("a6-nominal", "a6-adaptive"))
-                    if all(g in runs for g in grp))
+    n_compare = sum(1 for grp in COMPARISONS.values() if all(g in runs for g in grp))
     total = len(tasks) + 2 + len(exps) + n_compare
     bar = tqdm(total=total, desc="rrbot lab", unit="task", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
@@ -184,8 +186,7 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
         futs2 = {pool.submit(_figure_task, e.id, runs[e.id], str(out), video): e.id
                  for e in exps if any(r["report"] for r in runs[e.id].values())}
         bar.update(len(exps) - len(futs2))
-        for name, grp in (("a5", ("a5-nominal", "a5-robust", "a5-robust-bl")),
-                          ("a6", ("a6-nominal", "a6-adaptive"))):
+        for name, grp in COMPARISONS.items():
             if all(g in runs for g in grp):
                 futs2[pool.submit(_compare_task, name, {g: runs[g] for g in grp},
                                   str(out))] = f"compare-{name}"
