@@ -45,8 +45,8 @@ def test_controllability_and_observability_ranks():
     assert ok and rank == 4 and Wc.shape == (4, 8)
     ok, rank, _ = observability(A, np.hstack([np.eye(2), np.zeros((2, 2))]))
     assert ok and rank == 4
-    # measuring velocities only loses the positions' offset direction? no: A has full rank
-    # here, but a system with one input column and zero coupling is not controllable:
+    # Kalman rank test on a closed-form case: two decoupled modes, the input reaching only
+    # the first, is not controllable (rank [b, Ab] = 1)
     ok, rank, _ = controllability(np.diag([1.0, 2.0]), np.array([[1.0], [0.0]]))
     assert not ok and rank == 1
 
