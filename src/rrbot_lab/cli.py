@@ -7,15 +7,16 @@ to stderr. Bad input is one line on stderr (``rrbot: error: …``), exit 2.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from .argtypes import number
 
 __all__ = ["main"]
-
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
@@ -153,12 +154,12 @@ def _run_setup(args: argparse.Namespace, backend: str):
 def cmd_run(args: argparse.Namespace) -> int:
     """Run one experiment on one backend; write CSV, JSON and figures."""
     from .experiments.registry import get
-    from .experiments.runner import run_experiment
-    from .report.artifacts import write_run
 
-    exp = get(args.experiment)
+    exp = get(args.experiment)  # a wrong id or option is reported before anything heavy loads
     options = _options_from_args(args, exp)
     timing, x0, case = _run_setup(args, args.backend)
+    from .experiments.runner import run_experiment
+
     update, close = _progress_bar(f"{exp.id} [{args.backend}]",
                                   not args.quiet and sys.stderr.isatty())
     try:
@@ -170,6 +171,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     finally:
         close()
+    from .report.artifacts import write_run  # after the run: its errors need no figures code
+
     # a user's controller writes to its own folder, never over the default run's files
     folder = Path(args.out) / exp.id
     if args.controller:
@@ -284,10 +287,50 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a bad argument is one line (what was wrong; where the help is)."""
+    """argparse, but a bad argument is one line (what was wrong; where the help is).
+
+    ``populate(parser)``, if given, adds the arguments on first use (parsing or
+    help): a subcommand whose module is heavy costs nothing until it is chosen.
+    """
+
+    def __init__(self, *args, populate: Callable[[argparse.ArgumentParser], None] | None = None,
+                 **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._populate = populate
+
+    def _ready(self) -> None:
+        if self._populate is not None:
+            populate, self._populate = self._populate, None
+            populate(self)
+
+    def parse_known_args(self, args=None, namespace=None):  # noqa: D102
+        self._ready()
+        return super().parse_known_args(args, namespace)
+
+    def format_usage(self) -> str:  # noqa: D102
+        self._ready()
+        return super().format_usage()
+
+    def format_help(self) -> str:  # noqa: D102
+        self._ready()
+        return super().format_help()
 
     def error(self, message: str):  # noqa: D102
         self.exit(2, f"rrbot: error: {message} (see `{self.prog} --help`)\n")
+
+
+def _lazy_command(sub, name: str, help_: str, module: str) -> argparse.ArgumentParser:
+    """Subcommand ``name`` served by ``module``'s ``add_arguments(parser)`` and ``run(args)``.
+
+    The module is imported only when ``name`` is parsed or its help shown, so
+    ``rrbot --help`` and the other commands never load it.
+    """
+    def populate(p: argparse.ArgumentParser) -> None:
+        mod = importlib.import_module(module, __package__)
+        mod.add_arguments(p)
+        p.set_defaults(func=mod.run)
+
+    return sub.add_parser(name, help=help_, populate=populate)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -388,34 +431,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_lab)
 
-    from . import sweep as sweep_cmd  # light: heavy modules are imported inside run()
-
-    p = sub.add_parser("sweep", help="Monte-Carlo robustness of one controller over perturbed "
-                                     "robots (local Dask cluster or --scheduler)")
-    sweep_cmd.add_arguments(p)
-    p.set_defaults(func=sweep_cmd.run)
-
-    from .grade import cli as grade_cmd  # light: the grader's heavy modules load inside run()
-
-    p = sub.add_parser("grade", help="grade submissions on hidden test robots (Gradescope "
-                                     "results.json, feedback pages, class summary)")
-    grade_cmd.add_arguments(p)
-    p.set_defaults(func=grade_cmd.run)
+    _lazy_command(sub, "sweep", "Monte-Carlo robustness of one controller over perturbed "
+                                "robots (local Dask cluster or --scheduler)", ".sweep")
+    _lazy_command(sub, "grade", "grade submissions on hidden test robots (Gradescope "
+                                "results.json, feedback pages, class summary)", ".grade.cli")
 
     p = sub.add_parser("list", help="list the experiments")
     p.set_defaults(func=cmd_list)
 
+    sub.add_parser("ros", help="serve the physics robot over ROS 1, like Gazebo",
+                   populate=_ros_arguments)
+    return parser
+
+
+def _ros_arguments(p: argparse.ArgumentParser) -> None:
+    """``rrbot ros``'s options (ros/node.py), or a one-line error where it cannot load."""
     try:
         from .ros import node as ros_node
     except ImportError:
         ros_node = None
-    p = sub.add_parser("ros", help="serve the physics robot over ROS 1, like Gazebo")
     if ros_node is not None and hasattr(ros_node, "add_arguments"):
         ros_node.add_arguments(p)
         p.set_defaults(func=lambda a: ros_node.run(a))
     else:
         p.set_defaults(func=lambda a: _no_ros())
-    return parser
 
 
 def _no_ros() -> int:

@@ -43,9 +43,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
-from scipy.optimize import linear_sum_assignment
-from scipy.signal import place_poles
 
 from ..model.numeric import RobotModel, wrap
 from ..params import RobotParams
@@ -136,6 +133,8 @@ def _sorted(ev: np.ndarray) -> np.ndarray:
 
 def _mismatch(achieved: np.ndarray, wanted: np.ndarray) -> float:
     """Largest distance between two eigenvalue sets after optimal one-to-one matching."""
+    from scipy.optimize import linear_sum_assignment  # SciPy parts load only when used
+
     cost = np.abs(achieved[:, None] - wanted[None, :])
     rows, cols = linear_sum_assignment(cost)
     return float(np.max(cost[rows, cols])) if cost.size else 0.0
@@ -282,6 +281,8 @@ def place(A, B, poles, *, require_stable: bool = True) -> StateFeedbackDesign:
                 f"{_fmt(z * 1.1)}, ...)")
     if _ctrb_rank(A, B) < n:
         raise GainDesignError("(A, B) is not controllable: not every pole can be moved")
+    from scipy.signal import place_poles
+
     try:
         with warnings.catch_warnings():  # "convergence not reached": checked just below
             warnings.filterwarnings("ignore", message=".*[Cc]onvergence.*")
@@ -359,8 +360,10 @@ def lqr(A, B, Q, R) -> StateFeedbackDesign:
     if r_min <= 0:
         raise GainDesignError(f"R must be positive definite (smallest eigenvalue {r_min:.3g});"
                               " e.g. a positive diagonal")
+    from scipy.linalg import solve_continuous_are
+
     try:
-        P = sla.solve_continuous_are(A, B, Q, R)
+        P = solve_continuous_are(A, B, Q, R)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise GainDesignError("the Riccati equation has no stabilizing solution ((A, B) must be "
                               "stabilizable, (Q, A) detectable): "
@@ -474,6 +477,8 @@ def observer_zoh(A, B, L, C, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndar
     the matrix exponential", IEEE TAC 23(3), 1978; Franklin, Powell & Workman,
     *Digital Control of Dynamic Systems*, the zero-order-hold equivalent).
     """
+    from scipy.linalg import expm
+
     A, B, L, C = (np.asarray(M, dtype=float) for M in (A, B, L, C))
     n, m, p = A.shape[0], B.shape[1], L.shape[1]
     F = A - L @ C
@@ -481,7 +486,7 @@ def observer_zoh(A, B, L, C, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndar
     aug[:n, :n] = F
     aug[:n, n:n + m] = B
     aug[:n, n + m:] = L
-    E = sla.expm(aug * float(dt))
+    E = expm(aug * float(dt))
     return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
 
 
@@ -593,11 +598,13 @@ class ObserverFeedback(Controller):
 
 def _zoh_plant(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold equivalent (Ad, Bd) of ẋ = Ax + Bu (Van Loan 1978, as observer_zoh)."""
+    from scipy.linalg import expm
+
     n, m = B.shape
     aug = np.zeros((n + m, n + m))
     aug[:n, :n] = A
     aug[:n, n:] = B
-    E = sla.expm(aug * float(dt))
+    E = expm(aug * float(dt))
     return E[:n, :n], E[:n, n:]
 
 

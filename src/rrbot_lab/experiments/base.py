@@ -9,20 +9,64 @@ returns the JSON object of the contract.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-import numpy as np
-
-from ..control.base import Controller
 from ..errors import DesignError
-from ..params import RobotParams
-from ..sim.result import SimResult
 
-__all__ = ["Check", "DesignError", "Experiment", "Option", "parse_floats", "parse_matrix",
-           "parse_poles"]
+if TYPE_CHECKING:  # the declarations stay light: NumPy and the designs load on first use
+    import numpy as np
 
+    from ..control.base import Controller
+    from ..params import RobotParams
+    from ..sim.result import SimResult
+
+__all__ = ["Check", "DesignError", "Experiment", "Lazy", "Option", "parse_floats",
+           "parse_matrix", "parse_poles", "resolve"]
+
+#: functions behind Lazy references, imported once per process: (module, name) -> function
+_RESOLVED: dict[tuple[str, str], Callable] = {}
+
+
+@dataclass(frozen=True)
+class Lazy:
+    """A function named by its module and name, imported on its first call.
+
+    Experiments are declared in light modules (:mod:`.spec_stabilization` …)
+    so that ``rrbot --help`` and ``rrbot list`` import no NumPy, SciPy or
+    SymPy; their ``build``, ``reference`` and metric functions live in the
+    design modules and are reached through a ``Lazy``. It pickles as its two
+    names and compares equal to another reference to the same function.
+
+    Examples
+    --------
+    >>> hyp = Lazy("math", "hypot")
+    >>> hyp(3.0, 4.0)
+    5.0
+    >>> resolve(hyp) is __import__("math").hypot
+    True
+    """
+
+    module: str
+    name: str
+
+    def resolve(self) -> Callable:
+        """The function itself (its module imported on the first call)."""
+        key = (self.module, self.name)
+        fn = _RESOLVED.get(key)
+        if fn is None:
+            fn = _RESOLVED[key] = getattr(importlib.import_module(self.module), self.name)
+        return fn
+
+    def __call__(self, *args, **kwargs):  # noqa: D102 - calls the function
+        return self.resolve()(*args, **kwargs)
+
+
+def resolve(fn: Callable | None) -> Callable | None:
+    """The plain function behind ``fn`` (a :class:`Lazy` or already a function)."""
+    return fn.resolve() if isinstance(fn, Lazy) else fn
 
 
 
@@ -54,6 +98,8 @@ class Option:
 
 def parse_floats(text: str, *, n: int | None = None, what: str = "value") -> np.ndarray:
     """Comma-separated floats, e.g. ``10,10,1,1`` (``n`` values if given)."""
+    import numpy as np
+
     try:
         vals = np.array([float(v) for v in str(text).split(",") if v.strip() != ""])
     except ValueError:
@@ -76,6 +122,8 @@ def parse_matrix(text: str, *, shape: tuple[int, int], what: str = "matrix") -> 
     >>> parse_matrix("1,2,3,4", shape=(2, 2)).tolist()
     [[1.0, 2.0], [3.0, 4.0]]
     """
+    import numpy as np
+
     raw = str(text).strip()
     body = raw[1:-1] if raw.startswith("[") and raw.endswith("]") else raw
     rows = [r for r in body.replace("\n", ";").split(";") if r.strip()]
@@ -103,6 +151,8 @@ def parse_matrix(text: str, *, shape: tuple[int, int], what: str = "matrix") -> 
 
 def parse_poles(text: str, *, n: int = 4, what: str = "poles") -> np.ndarray:
     """Comma-separated (complex) poles, e.g. ``-1.4+1.4j,-1.4-1.4j,-2,-3``."""
+    import numpy as np
+
     try:
         vals = np.array([complex(v.strip().replace(" ", "").replace("i", "j"))
                          for v in str(text).split(",") if v.strip()])
@@ -135,7 +185,9 @@ class Experiment:
         Run length, s.
     build : callable
         ``build(design_params, options) -> (controller, design)``: pure; ``design``
-        is JSON-ready (lists, floats) and says what was used.
+        is JSON-ready (lists, floats) and says what was used. This and the other
+        functions below may be :class:`Lazy` references (the declarations import
+        no NumPy; the design module loads when the experiment first runs).
     reference : callable or None
         ``reference(t) -> (q_d, dq_d, ddq_d)`` for tracking experiments.
     expected_to_pass : bool

@@ -1,4 +1,9 @@
-"""The registry of experiments: each assignment module registers its experiments here."""
+"""The registry of experiments: each assignment group's spec module registers its experiments.
+
+The spec modules (``spec_passive``, ``spec_stabilization``, ``spec_tracking``) are
+light (no NumPy, SciPy or SymPy): listing the experiments or building the
+``rrbot`` parser loads only them; the designs load when an experiment runs.
+"""
 
 from __future__ import annotations
 
@@ -9,12 +14,10 @@ from .base import Experiment
 
 __all__ = ["ExperimentNotFound", "all_experiments", "get", "register"]
 
-#: modules that define experiments, imported on first use, in course order
-_MODULES = ("passive", "stabilization", "tracking")
+#: modules that declare experiments, imported on first use, in course order
+_MODULES = ("spec_passive", "spec_stabilization", "spec_tracking")
 _REGISTRY: dict[str, Experiment] = {}
 _loaded = False
-
-
 
 
 def register(exp: Experiment) -> Experiment:

@@ -20,7 +20,7 @@ from ..sim.core import Budget
 from ..sim.result import SimResult
 from ..sim.timing import Timing
 from ..sim.variation import RobotCase
-from .base import Check, Experiment
+from .base import Check, Experiment, resolve
 from .registry import get
 
 __all__ = ["RunOutcome", "judge", "load_user_controller", "run_experiment"]
@@ -220,7 +220,7 @@ def run_experiment(
     result = simulate(
         backend, ctrl, params=design_params, x0=start,
         duration=exp.duration if duration is None else duration, timing=timing,
-        robot=varied, reference=exp.reference, progress=progress,
+        robot=varied, reference=resolve(exp.reference), progress=progress,
         torque_limit=exp.torque_bounds if saturate else None,
         noise_std=noise, seed=seed, disturbances=case.disturbances(seed=seed) if
         case.torque_noise_std or case.impulse else None, budget=budget,

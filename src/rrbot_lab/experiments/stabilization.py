@@ -65,6 +65,10 @@ Why the defaults are what they are (measured with this module's defaults;
 The check that x̂ → x (a3): at the end of the run |wrap(q̂ − q)| ≤ 0.1° and
 |q̂̇ − q̇| ≤ 0.5°/s, a tenth of the convergence band the controller must
 reach.
+
+The experiments and their command-line options are declared in
+:mod:`.spec_stabilization` (light, for ``rrbot --help`` and ``rrbot list``);
+this module is their designs, imported when one first runs.
 """
 
 from __future__ import annotations
@@ -88,34 +92,39 @@ from ..control.linear import (
 from ..model.numeric import wrap
 from ..params import ParamsError, RobotParams, get_params
 from ..sim.result import SimResult
-from .base import (
-    Check,
-    DesignError,
-    Experiment,
-    Option,
-    parse_floats,
-    parse_matrix,
-    parse_poles,
+from .base import Check, DesignError
+from .spec_stabilization import (
+    A2_LQR,
+    A2_PLACE,
+    A3_OBSERVER,
+    DURATION,
+    X0,
+    X0_DEG,
+    X_HAT0_RULES,
+    parse_weight,
 )
-from .registry import register
 
 __all__ = [
     "A2_LQR",
     "A2_PLACE",
     "A3_OBSERVER",
+    "DURATION",
     "LQR_Q",
     "LQR_R",
     "OBSERVER_POLES",
     "PLACE_POLES",
+    "X0",
     "X0_DEG",
     "X_HAT_TOL",
+    "build_lqr",
+    "build_observer",
+    "build_place",
     "estimation_errors",
+    "loop_metrics",
+    "observer_checks",
+    "observer_metrics",
     "parse_weight",
 ]
-
-X0_DEG = (30.0, 45.0, 0.0, 0.0)  # deg, deg/s (DESIGN.md)
-X0 = tuple(np.radians(X0_DEG).tolist())  # rad, rad/s
-DURATION = 15.0  # s (DESIGN.md: regulation runs)
 
 #: a2-place (and a3's K): closed-loop poles of A − BK, 1/s (module notes)
 PLACE_POLES = (-0.5 + 1.4j, -0.5 - 1.4j, -4.5 + 1.5j, -4.5 - 1.5j)
@@ -127,52 +136,6 @@ LQR_R = np.array([[1.0, -2.0], [-2.0, 4.1]])
 OBSERVER_POLES = (-30.0, -31.0, -32.0, -33.0)
 #: a3 "x̂ → x" tolerance at the end of the run: (position deg, velocity deg/s)
 X_HAT_TOL = (0.1, 0.5)
-
-_X_HAT0_RULES = ("measured", "zero")
-
-
-# ----- option parsing -----------------------------------------------------------------------
-def parse_weight(text: str, *, n: int, what: str) -> np.ndarray:
-    """A weight matrix from the command line: n diagonal entries or n² entries (row-major).
-
-    ``10,10,1,1`` is diag(10, 10, 1, 1); ``1,-2,-2,4.1`` (n = 2) is
-    [[1, −2], [−2, 4.1]].
-    """
-    vals = parse_floats(text, what=what)
-    if vals.size == n:
-        return np.diag(vals)
-    if vals.size == n * n:
-        return vals.reshape(n, n)
-    raise DesignError(f"{what} needs {n} diagonal entries or {n * n} (a row-major {n}x{n} "
-                      f"matrix), got {vals.size} ({text!r})")
-
-
-def _parse_x_hat0(text: str) -> str:
-    rule = str(text).strip().lower()
-    if rule not in _X_HAT0_RULES:
-        raise DesignError(f"--x-hat0 must be one of {', '.join(_X_HAT0_RULES)}, got {text!r}")
-    return rule
-
-
-POLES = Option("poles", "closed-loop poles of A − BK, 4 values, complex as -0.5+1.4j "
-                        "(e.g. --poles -0.5+1.4j,-0.5-1.4j,-4.5+1.5j,-4.5-1.5j)",
-               parse=lambda t: parse_poles(t, n=4, what="--poles"))
-OBSERVER_POLES_OPT = Option("observer-poles", "observer poles of A − LC, 4 values "
-                                              "(e.g. --observer-poles -30,-31,-32,-33)",
-                            parse=lambda t: parse_poles(t, n=4, what="--observer-poles"))
-Q_OPT = Option("Q", "LQR state weight: 4 diagonal entries or 16 (row-major 4x4), "
-                    "e.g. 10,10,1,1",
-               parse=lambda t: parse_weight(t, n=4, what="--Q"))
-R_OPT = Option("R", "LQR input weight: 2 diagonal entries or 4 (row-major 2x2), "
-                    "e.g. 1,-2,-2,4.1",
-               parse=lambda t: parse_weight(t, n=2, what="--R"))
-K_OPT = Option("K", "your own gain K (2x4), e.g. from MATLAB: '[a b c d; e f g h]' or a comma "
-                    "list in row order; its closed-loop eigenvalues are reported",
-               parse=lambda t: parse_matrix(t, shape=(2, 4), what="--K"))
-L_OPT = Option("L", "your own observer gain L (4x2), '[a b; c d; e f; g h]' or a comma list "
-                    "in row order", parse=lambda t: parse_matrix(t, shape=(4, 2), what="--L"))
-X_HAT0_OPT = Option("x-hat0", "initial estimate: measured (q̂(0) = q(0), q̂̇(0) = 0; default) "
-                              "or zero", parse=_parse_x_hat0)
 
 
 # ----- design ---------------------------------------------------------------------------------
@@ -248,8 +211,8 @@ def build_observer(params: RobotParams, options: dict) -> tuple[ObserverFeedback
         obs_poles = options.get("observer-poles", OBSERVER_POLES)
         o = place_observer(A, C, obs_poles)
     rule = options.get("x-hat0", "measured")
-    if rule not in _X_HAT0_RULES:
-        raise DesignError(f"x-hat0 must be one of {', '.join(_X_HAT0_RULES)}, got {rule!r}")
+    if rule not in X_HAT0_RULES:
+        raise DesignError(f"x-hat0 must be one of {', '.join(X_HAT0_RULES)}, got {rule!r}")
     # "measured": x̂(0) from the first measurement the controller actually takes
     ctrl = ObserverFeedback(d.K, o.L, A, B, x_hat0=rule)
     return ctrl, {
@@ -272,7 +235,7 @@ def estimation_errors(result: SimResult) -> np.ndarray | None:
     return e
 
 
-def _loop_metrics(result: SimResult, design: dict) -> dict[str, Any]:
+def loop_metrics(result: SimResult, design: dict) -> dict[str, Any]:
     """Eigenvalues of this run's plant, linearized at x = 0, under the controller used."""
     if "K" not in design:  # a user's controller: nothing to linearize
         return {}
@@ -295,8 +258,8 @@ def _loop_metrics(result: SimResult, design: dict) -> dict[str, Any]:
     return {"loop_eigenvalues": _pairs(ev), "loop_eigenvalues_plant": where}
 
 
-def _observer_metrics(result: SimResult, design: dict) -> dict[str, Any]:
-    out = _loop_metrics(result, design)
+def observer_metrics(result: SimResult, design: dict) -> dict[str, Any]:
+    out = loop_metrics(result, design)
     e = estimation_errors(result)
     if e is None:
         return out
@@ -310,7 +273,7 @@ def _observer_metrics(result: SimResult, design: dict) -> dict[str, Any]:
     return out
 
 
-def _observer_checks(result: SimResult, design: dict) -> dict[str, Check]:
+def observer_checks(result: SimResult, design: dict) -> dict[str, Check]:
     """x̂ → x: the final estimation error within X_HAT_TOL (a tenth of the convergence band)."""
     e = estimation_errors(result)
     if e is None:  # nothing logged as x_hat: the spec cannot be shown met
@@ -321,31 +284,3 @@ def _observer_checks(result: SimResult, design: dict) -> dict[str, Check]:
     ok = result.ok
     return {"x_hat_final_q_error_deg": Check(eq, X_HAT_TOL[0], ok and eq <= X_HAT_TOL[0]),
             "x_hat_final_dq_error_deg_s": Check(edq, X_HAT_TOL[1], ok and edq <= X_HAT_TOL[1])}
-
-
-# ----- the experiments ----------------------------------------------------------------------
-_COMMON = {"kind": "regulation", "x0": X0, "duration": DURATION}
-
-A2_PLACE = register(Experiment(
-    id="a2-place", title="Pole placement", assignment=2, build=build_place,
-    options=(POLES, K_OPT), extra_metrics=_loop_metrics,
-    summary="u = −K x with eig(A − BK) = {−0.5 ± 1.4j, −4.5 ± 1.5j} on the course model "
-            "linearized upright, from (30°, 45°) at rest.",
-    **_COMMON,
-))
-A2_LQR = register(Experiment(
-    id="a2-lqr", title="LQR", assignment=2, build=build_lqr,
-    options=(Q_OPT, R_OPT, K_OPT), extra_metrics=_loop_metrics,
-    summary="u = −K x, K = R⁻¹BᵀP from the continuous Riccati equation, Q = I and the coupled "
-            "R = [[1, −2], [−2, 4.1]] (no diagonal R keeps |τ1| ≤ 20 N·m from this start).",
-    **_COMMON,
-))
-A3_OBSERVER = register(Experiment(
-    id="a3-observer", title="Observer-based output feedback", assignment=3,
-    build=build_observer, options=(POLES, Q_OPT, R_OPT, K_OPT, OBSERVER_POLES_OPT, L_OPT,
-                                   X_HAT0_OPT),
-    extra_metrics=_observer_metrics, extra_checks=_observer_checks,
-    summary="Positions measured only (C = [I 0]): u = −K x̂, the a2-place K, with a full-state "
-            "observer placed at {−30, −31, −32, −33}; x̂ must converge to x.",
-    **_COMMON,
-))

@@ -70,11 +70,13 @@ Known model-vs-robot discrepancy
   torque bounds with margin ({−6, −6, −8, −8}: 8.58 s, τ2 6.3 N·m;
   {−10, −10, −12, −12} tracks but needs τ1 = 39 N·m). The robust and
   adaptive laws, designed for uncertainty, do track the robot.
+
+The experiments and their command-line options are declared in
+:mod:`.spec_tracking` (light, for ``rrbot --help`` and ``rrbot list``); this
+module is their laws and reference, imported when one first runs.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -101,8 +103,17 @@ from ..control.robust import (
 from ..control.trajectory import course_reference
 from ..params import RobotParams, get_params, nominal
 from ..sim.result import SimResult
-from .base import DesignError, Experiment, Option, parse_floats, parse_poles
-from .registry import register
+from .base import DesignError
+from .spec_tracking import (
+    A4_FL,
+    A5_NOMINAL,
+    A5_ROBUST,
+    A5_ROBUST_BL,
+    A6_ADAPTIVE,
+    A6_NOMINAL,
+    DURATION,
+    X0_DEG,
+)
 
 __all__ = [
     "A4_FL",
@@ -116,12 +127,14 @@ __all__ = [
     "A5_RHO",
     "A6_GAMMA",
     "A6_Q",
+    "DURATION",
     "REFERENCE",
     "X0_DEG",
+    "adaptive_metrics",
+    "reference",
+    "robust_metrics",
 ]
 
-X0_DEG = (200.0, 125.0, 0.0, 0.0)  # deg, deg/s (DESIGN.md)
-DURATION = 12.0  # s (DESIGN.md: the reference holds after 10 s)
 #: the cubic (180°, 90°) → (0, 0) in 10 s (DESIGN.md)
 REFERENCE = course_reference()
 
@@ -132,30 +145,9 @@ A6_Q = DEFAULT_Q_ADAPTIVE  # diagonal of the Lyapunov weight of a6: (100, 100, 1
 A6_GAMMA = DEFAULT_GAMMA  # diagonal of Γ (the law uses Γ⁻¹): 100 each
 
 
-def _reference(t: float):
+def reference(t: float):
+    """(q_d, q̇_d, q̈_d) of the course's cubic at t (s): REFERENCE(t)."""
     return REFERENCE(t)
-
-
-def _scalar(text: str, *, what: str, minimum: float = 0.0) -> float:
-    try:
-        v = float(str(text).strip())
-    except ValueError:
-        raise DesignError(f"{what} must be a number, got {text!r}") from None
-    if not math.isfinite(v) or v < minimum:
-        raise DesignError(f"{what} must be a finite number >= {minimum:g}, got {text!r}")
-    return v
-
-
-POLES = Option("poles", "error-dynamics (double-integrator) poles, 4 values, e.g. -3,-3,-4,-4",
-               parse_poles)
-RHO = Option("rho", "robust gain ρ in rad/s², e.g. 3.4",
-             lambda s: _scalar(s, what="rho"))
-PHI = Option("phi", "boundary-layer width φ on ‖BᵀPξ‖, e.g. 0.3",
-             lambda s: _scalar(s, what="phi"))
-Q_OPT = Option("Q", "diagonal of the Lyapunov weight Q (A_clᵀP + PA_cl = −Q), 4 values",
-               lambda s: parse_floats(s, n=4, what="Q"))
-GAMMA = Option("Gamma", "diagonal of the adaptation weight Γ, 5 values, e.g. 100,100,100,100,100",
-               lambda s: parse_floats(s, n=5, what="Gamma"))
 
 
 def _poles(options: dict):
@@ -233,7 +225,7 @@ def build_adaptive(params: RobotParams, options: dict):
 
 
 # ----- metrics beside the contract's ----------------------------------------------------------
-def _robust_metrics(result: SimResult, design: dict) -> dict:
+def robust_metrics(result: SimResult, design: dict) -> dict:
     out: dict = {}
     if "v_r" in result.signals:
         vr = np.asarray(result.signals["v_r"])
@@ -251,7 +243,7 @@ def _true_alpha(result: SimResult) -> np.ndarray | None:
         return None
 
 
-def _adaptive_metrics(result: SimResult, design: dict) -> dict:
+def adaptive_metrics(result: SimResult, design: dict) -> dict:
     ah = result.signals.get("alpha_hat")
     if ah is None or len(ah) == 0:
         return {}
@@ -263,60 +255,3 @@ def _adaptive_metrics(result: SimResult, design: dict) -> dict:
         out["alpha_plant"] = alpha.tolist()
         out["alpha_hat_final_over_plant"] = (ah[-1] / alpha).tolist()
     return out
-
-
-# ----- the experiments ----------------------------------------------------------------------
-_COMMON = {
-    "kind": "tracking",
-    "x0": tuple(np.radians(X0_DEG).tolist()),
-    "duration": DURATION,
-    "reference": _reference,
-}
-
-
-def _exp(**kw) -> Experiment:
-    return register(Experiment(**{**_COMMON, **kw}))
-
-
-A4_FL = _exp(
-    id="a4-fl", title="Feedback linearization (computed torque)", assignment=4,
-    build=build_fl, options=(POLES,), exact_model=True,
-    summary="Cubic reference (180°, 90°) → (0, 0) in 10 s from (200°, 125°): computed torque "
-            "with the exact model (the plant's own parameters: course on the model, the URDF's "
-            "on the robot) turns the arm into two double integrators; the error obeys "
-            "ξ' = A_cl ξ with poles {−3, −3, −4, −4}. Try --params course on the physics robot "
-            "to see the handouts' model miss (assignment 5's lesson).",
-)
-A5_NOMINAL = _exp(
-    id="a5-nominal", title="Computed torque with nominal parameters", assignment=5,
-    build=build_fl_nominal, options=(POLES,), expected_to_pass=False,
-    summary="The same law built with m̂ = 0.75 kg, Î = 0.063 kg·m²: the 25 % underestimate of "
-            "gravity and inertia leaves an error the linear loop cannot remove (near upright "
-            "it is even unstable: ¼ M⁻¹∂g/∂q exceeds ¾ kp).",
-)
-A5_ROBUST = _exp(
-    id="a5-robust", title="Robust inverse dynamics (unit vector)", assignment=5,
-    build=build_robust, options=(POLES, RHO, Q_OPT), extra_metrics=_robust_metrics,
-    summary="Nominal inverse dynamics plus v_r = −ρ BᵀPξ/‖BᵀPξ‖: tracks, with torque "
-            "chattering from the switching on BᵀPξ = 0.",
-    model_options={"rtol": 1e-3, "atol": 1e-5},
-)
-A5_ROBUST_BL = _exp(
-    id="a5-robust-bl", title="Robust inverse dynamics with boundary layer", assignment=5,
-    build=build_robust_bl, options=(POLES, RHO, PHI, Q_OPT), extra_metrics=_robust_metrics,
-    summary="The robust term made continuous inside ‖BᵀPξ‖ ≤ φ (Slotine & Li): the chattering "
-            "goes, a small residual error stays.",
-)
-A6_NOMINAL = _exp(
-    id="a6-nominal", title="Inverse dynamics with α̂ = 0.75 α", assignment=6,
-    build=build_adaptive_nominal, options=(POLES,), expected_to_pass=False,
-    extra_metrics=_adaptive_metrics,
-    summary="u = Y(q, q̇, q̈_d − Kξ) α̂ with the estimate frozen at 0.75 α: the nominal "
-            "model's failure, written in regressor form.",
-)
-A6_ADAPTIVE = _exp(
-    id="a6-adaptive", title="Adaptive inverse dynamics", assignment=6,
-    build=build_adaptive, options=(POLES, Q_OPT, GAMMA), extra_metrics=_adaptive_metrics,
-    summary="The same law with α̂' = −Γ⁻¹ (M̂⁻¹Y)ᵀ BᵀPξ from α̂(0) = 0.75 α: "
-            "V = ξᵀPξ + α̃ᵀΓα̃ never increases and the arm tracks.",
-)

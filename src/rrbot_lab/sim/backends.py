@@ -13,13 +13,16 @@ controller node drives the core's :class:`~rrbot_lab.sim.core.SampleLoop`).
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-from ..control.base import Controller
 from ..errors import BackendError
 from ..params import RobotParams, get_params
-from .core import Budget, Disturbances
-from .result import SimResult
 from .timing import Timing
+
+if TYPE_CHECKING:  # kept light: `rrbot --help` reads BACKENDS without loading NumPy
+    from ..control.base import Controller
+    from .core import Budget, Disturbances
+    from .result import SimResult
 
 __all__ = ["BACKENDS", "BackendError", "default_timing", "simulate"]
 
