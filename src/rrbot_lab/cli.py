@@ -186,6 +186,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         except VideoUnavailable as exc:
             print(f"rrbot: video skipped: {exc}", file=sys.stderr)
     write_run(outcome, folder, figures=not args.no_figures)
+    from .view.results import replay_command  # light: the view's server loads only in view
+
+    print(f"rrbot run: replay it in the browser: {replay_command(folder)}", file=sys.stderr)
     rep = outcome.report
     fault = rep["status"] if rep["status"].startswith("controller ") else None
     if fault:
@@ -435,6 +438,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 "robots (local Dask cluster or --scheduler)", ".sweep")
     _lazy_command(sub, "grade", "grade submissions on hidden test robots (Gradescope "
                                 "results.json, feedback pages, class summary)", ".grade.cli")
+    _lazy_command(sub, "view", "see the robot live in a browser page: a run, a ROS robot or "
+                               "a finished run's files", ".view.cli")
 
     p = sub.add_parser("list", help="list the experiments")
     p.set_defaults(func=cmd_list)

@@ -238,6 +238,9 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
     n_ok = sum(1 for r in reports if r["met_expectation"])
     print(f"rrbot lab: {n_ok}/{len(tasks)} runs met their expectation in {wall:.1f} s; "
           f"report: {index}", file=sys.stderr)
+    from ..view.results import replay_command
+
+    print(f"rrbot lab: replay the runs in the browser: {replay_command(out)}", file=sys.stderr)
     for m in misses:
         print(f"rrbot lab: MISS {m}", file=sys.stderr)
     return 0 if not misses else 1

@@ -1,0 +1,131 @@
+// The RRBot in 3D, built from the scene the server parsed out of assets/rrbot.urdf:
+// every link's visual boxes/cylinders, every joint's origin and axis, a ground plane,
+// and (optionally) a translucent ghost of the reference pose. Orbit and zoom with the mouse.
+import * as THREE from "three";
+import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+
+function originMatrix(origin) {
+  const [x, y, z] = origin.xyz;
+  const [r, p, yaw] = origin.rpy;
+  const m = new THREE.Matrix4();
+  // URDF rpy: fixed-axis roll, pitch, yaw = Rz(yaw) Ry(p) Rx(r); three's 'ZYX' Euler is that
+  m.makeRotationFromEuler(new THREE.Euler(r, p, yaw, "ZYX"));
+  m.setPosition(x, y, z);
+  return m;
+}
+
+function geometry(g) {
+  if (g.type === "box") return new THREE.BoxGeometry(g.size[0], g.size[1], g.size[2]);
+  if (g.type === "sphere") return new THREE.SphereGeometry(g.radius, 24, 16);
+  // URDF cylinders lie along z; three's along y
+  const c = new THREE.CylinderGeometry(g.radius, g.radius, g.length, 24);
+  c.rotateX(Math.PI / 2);
+  return c;
+}
+
+function applyMatrix(obj, m) {
+  obj.matrixAutoUpdate = true;
+  m.decompose(obj.position, obj.quaternion, obj.scale);
+}
+
+// One copy of the robot: returns {root, joints: {name: {group, axis}}}
+function buildRobot(scene, { ghost = false } = {}) {
+  const linkGroups = {};
+  for (const [name, visuals] of Object.entries(scene.links)) {
+    const g = new THREE.Group();
+    g.name = name;
+    for (const v of visuals) {
+      const [r, gr, b, a] = v.rgba;
+      const mat = ghost
+        ? new THREE.MeshBasicMaterial({ color: 0x43a047, transparent: true, opacity: 0.22,
+                                        depthWrite: false })
+        : new THREE.MeshStandardMaterial({ color: new THREE.Color(r, gr, b), roughness: 0.6,
+                                           metalness: 0.1, transparent: a < 1, opacity: a });
+      const mesh = new THREE.Mesh(geometry(v.geometry), mat);
+      applyMatrix(mesh, originMatrix(v.origin));
+      g.add(mesh);
+    }
+    linkGroups[name] = g;
+  }
+  const joints = {};
+  for (const j of scene.joints) {
+    const parent = linkGroups[j.parent], child = linkGroups[j.child];
+    if (!parent || !child) continue;
+    const frame = new THREE.Group();
+    applyMatrix(frame, originMatrix(j.origin));
+    const motion = new THREE.Group();
+    frame.add(motion);
+    motion.add(child);
+    parent.add(frame);
+    if (j.type === "revolute" || j.type === "continuous") {
+      joints[j.name] = { group: motion, axis: new THREE.Vector3(...j.axis).normalize() };
+    }
+  }
+  const root = linkGroups[scene.root];
+  if (ghost) {
+    // the fixed base coincides with the robot's: draw only what moves
+    for (const mesh of root.children.filter((c) => c.isMesh)) mesh.visible = false;
+  }
+  return { root, joints };
+}
+
+export class RobotView {
+  constructor(container, scene) {
+    this.container = container;
+    this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    this.renderer.setPixelRatio(window.devicePixelRatio || 1);
+    container.appendChild(this.renderer.domElement);
+    this.scene = new THREE.Scene();
+    this.scene.background = new THREE.Color(0xdfe6ea);
+    this.camera = new THREE.PerspectiveCamera(40, 1, 0.05, 100);
+    this.camera.position.set(0.4, 2.3, 7.0);
+    this.controls = new OrbitControls(this.camera, this.renderer.domElement);
+    this.controls.target.set(0, 2.1, 0);
+    this.controls.update();
+    this.scene.add(new THREE.HemisphereLight(0xffffff, 0x8d8d8d, 2.0));
+    const sun = new THREE.DirectionalLight(0xffffff, 2.0);
+    sun.position.set(3, 6, 5);
+    this.scene.add(sun);
+    // URDF is z-up; three is y-up
+    this.world = new THREE.Group();
+    this.world.rotation.x = -Math.PI / 2;
+    this.scene.add(this.world);
+    const ground = new THREE.Mesh(new THREE.PlaneGeometry(8, 8),
+                                  new THREE.MeshStandardMaterial({ color: 0xb0bec5 }));
+    this.world.add(ground);
+    const grid = new THREE.GridHelper(8, 16, 0x78909c, 0x90a4ae);
+    grid.rotation.x = Math.PI / 2;
+    grid.position.z = 0.001;
+    this.world.add(grid);
+    this.robot = buildRobot(scene);
+    this.ghost = buildRobot(scene, { ghost: true });
+    this.world.add(this.robot.root);
+    this.world.add(this.ghost.root);
+    this.ghost.root.visible = false;
+    this.jointNames = Object.keys(this.robot.joints);
+    this.resize();
+    new ResizeObserver(() => this.resize()).observe(container);
+  }
+
+  resize() {
+    const w = Math.max(1, this.container.clientWidth), h = Math.max(1, this.container.clientHeight);
+    this.renderer.setSize(w, h, false);
+    this.camera.aspect = w / h;
+    this.camera.updateProjectionMatrix();
+  }
+
+  // q: joint angles in degrees (joint order of the URDF's movable joints); null hides the ghost
+  setPose(qDeg, ghostDeg) {
+    const set = (robot, q) => this.jointNames.forEach((n, i) => {
+      const j = robot.joints[n];
+      j.group.quaternion.setFromAxisAngle(j.axis, (q[i] || 0) * Math.PI / 180);
+    });
+    if (qDeg) set(this.robot, qDeg);
+    this.ghost.root.visible = !!ghostDeg;
+    if (ghostDeg) set(this.ghost, ghostDeg);
+  }
+
+  render() {
+    this.renderer.render(this.scene, this.camera);
+  }
+}

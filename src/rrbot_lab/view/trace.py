@@ -1,0 +1,152 @@
+"""A run as the page draws it: time series in degrees, spec bands, status, checks, design.
+
+One function per origin: :func:`from_outcome` (a run made in this process) and
+:func:`from_files` (the ``<backend>.csv`` / ``<backend>.json`` pair ``rrbot run``
+and ``rrbot lab`` write). Both end in :func:`trace`, so a replay and a fresh run
+look the same. Bands come from the experiment definition (its kind's
+convergence tolerance, its torque bounds), never from numbers typed here.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RRBotError
+from ..experiments.registry import get
+from ..sim import metrics
+
+__all__ = ["MAX_POINTS", "from_files", "from_outcome", "trace"]
+
+#: at most this many samples per run go to the page (every k-th sample beyond)
+MAX_POINTS = 3000
+
+
+def _deg(a: np.ndarray) -> list[list[float]]:
+    return [[round(float(v), 5) for v in col] for col in np.degrees(np.asarray(a, float)).T]
+
+
+def _plain(a: np.ndarray) -> list[list[float]]:
+    return [[round(float(v), 5) for v in col] for col in np.asarray(a, float).T]
+
+
+def _bands(exp_id: str, report: dict) -> dict:
+    """Convergence band (deg, deg/s) around the reference and the torque limits (N·m)."""
+    exp = get(exp_id)
+    if exp.kind == "passive":
+        return {"q_deg": None, "dq_deg_s": None, "tau": None}
+    tol = metrics.REGULATION_TOL if exp.kind == "regulation" else metrics.TRACKING_TOL
+    checks = report.get("checks", {})
+    tau = [checks.get(f"max_abs_tau{i + 1}", {}).get("limit") or b
+           for i, b in enumerate(exp.torque_bounds)]
+    return {"q_deg": math.degrees(tol[0]), "dq_deg_s": math.degrees(tol[1]),
+            "tau": [float(v) for v in tau]}
+
+
+def trace(t: np.ndarray, x: np.ndarray, u: np.ndarray, report: dict, *,
+          q_d: np.ndarray | None = None, dq_d: np.ndarray | None = None,
+          label: str | None = None) -> dict:
+    """The page's JSON for one run.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    x : ndarray, shape (N, 4)
+        State [θ1, θ2, θ̇1, θ̇2], rad and rad/s.
+    u : ndarray, shape (N, 2)
+        Torques, N·m.
+    report : dict
+        The run's JSON object (the contract of ``rrbot run --json``).
+    q_d, dq_d : ndarray, shape (N, 2), optional
+        Reference positions (rad) and velocities (rad/s); zero for regulation.
+    label : str, optional
+        How the run is named in the page (default ``experiment on backend``).
+
+    Returns
+    -------
+    dict
+        ``t`` (s), ``q``/``qd`` (deg), ``dq``/``dqd`` (deg/s), ``tau`` (N·m) as
+        one list per joint; ``bands``; ``status``, ``passed``, ``checks``;
+        ``eigenvalues`` (closed-loop, [[re, im], …], when the design has them),
+        ``K``; ``options``.
+    """
+    exp_id = report["experiment"]
+    exp = get(exp_id)
+    n = len(t)
+    step = max(1, math.ceil(n / MAX_POINTS))
+    idx = np.arange(0, n, step)
+    if n and idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
+    if exp.kind == "regulation":
+        q_d = np.zeros((n, 2)) if q_d is None else q_d
+        dq_d = np.zeros((n, 2)) if dq_d is None else dq_d
+    design = report.get("design") or {}
+    return {
+        "label": label or f"{exp_id} on {report.get('backend', '?')}",
+        "experiment": exp_id, "title": exp.title, "kind": exp.kind,
+        "backend": report.get("backend"),
+        "t": [round(float(v), 6) for v in np.asarray(t, float)[idx]],
+        "q": _deg(x[idx, :2]), "dq": _deg(x[idx, 2:]), "tau": _plain(u[idx]),
+        "qd": None if q_d is None else _deg(np.asarray(q_d)[idx]),
+        "dqd": None if dq_d is None else _deg(np.asarray(dq_d)[idx]),
+        "bands": _bands(exp_id, report),
+        "status": report.get("status"), "passed": report.get("passed"),
+        "met_expectation": report.get("met_expectation"),
+        "expected_to_pass": report.get("expected_to_pass"),
+        "checks": report.get("checks", {}),
+        "t_converge_s": report.get("t_converge_s"),
+        "eigenvalues": design.get("closed_loop_eigenvalues"),
+        "loop_eigenvalues": (report.get("metrics") or {}).get("loop_eigenvalues"),
+        "K": design.get("K"),
+        "options": design.get("options") or {k: design[k] for k in
+                                              ("poles", "Q", "R", "rho", "phi", "Gamma")
+                                              if k in design},
+    }
+
+
+def from_outcome(outcome, *, label: str | None = None) -> dict:
+    """The page's JSON for a :class:`~rrbot_lab.experiments.runner.RunOutcome`."""
+    r = outcome.result
+    x = np.asarray(r.x, float).reshape(-1, 4)
+    u = np.asarray(r.u, float).reshape(-1, 2)
+    return trace(np.asarray(r.t, float), x, u, outcome.report, q_d=r.signals.get("q_d"),
+                 dq_d=r.signals.get("dq_d"), label=label)
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        raise RRBotError(f"{path} is empty; expected the CSV `rrbot run` writes")
+    names = rows[0]
+    data = np.array([[float(v) for v in row] for row in rows[1:]], dtype=float).reshape(
+        -1, len(names))
+    return {nm: data[:, i] for i, nm in enumerate(names)}
+
+
+def from_files(json_path: str | Path, *, label: str | None = None) -> dict:
+    """The page's JSON for a run written by ``rrbot run``/``rrbot lab`` (its JSON and CSV)."""
+    json_path = Path(json_path)
+    csv_path = json_path.with_suffix(".csv")
+    try:
+        report = json.loads(json_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise RRBotError(f"cannot read {json_path}: {exc}") from None
+    if not csv_path.is_file():
+        raise RRBotError(f"{csv_path} is missing; a run folder holds <backend>.json and "
+                         f"<backend>.csv as `rrbot run` writes them")
+    cols = _read_csv(csv_path)
+    need = ("t", "theta1", "theta2", "dtheta1", "dtheta2", "tau1", "tau2")
+    missing = [c for c in need if c not in cols]
+    if missing:
+        raise RRBotError(f"{csv_path} lacks the columns {', '.join(missing)}")
+    x = np.column_stack([cols[c] for c in need[1:5]])
+    u = np.column_stack([cols["tau1"], cols["tau2"]])
+    q_d = np.column_stack([cols["q_d1"], cols["q_d2"]]) if "q_d1" in cols else None
+    dq_d = np.column_stack([cols["dq_d1"], cols["dq_d2"]]) if "dq_d1" in cols else None
+    return trace(cols["t"], x, u, report, q_d=q_d, dq_d=dq_d, label=label)
