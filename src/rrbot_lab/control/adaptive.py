@@ -64,9 +64,11 @@ from ..model.codegen import generated
 from ..model.numeric import RobotModel
 from ..params import RobotParams, get_params
 from .base import rk4_advance
+from .batched import ControllerBatch, stack_params, vectorized_model
 from .computed_torque import (
     DEFAULT_POLES,
     OuterLoopDesign,
+    TrackingBatch,
     TrackingDesignError,
     _Tracking,
     lyapunov_P,
@@ -412,3 +414,121 @@ class AdaptiveInverseDynamics(_Tracking):
         """Logged per sample: ``alpha_hat`` (5,) and ``pd_margin`` (≥ 0 inside S, kg·m²)."""
         return {"alpha_hat": np.array(z, dtype=float),
                 "pd_margin": pd_margin(z, delta=self._delta)}
+
+    @classmethod
+    def batch(cls, controllers: list[AdaptiveInverseDynamics]) -> ControllerBatch | None:
+        """N adaptive laws as one :class:`~rrbot_lab.control.batched.ControllerBatch`
+        (None when they differ in ``adapt`` or the acceleration filter)."""
+        first = controllers[0]
+        if any(c.adapt != first.adapt or c.accel_filter_tau != first.accel_filter_tau
+               for c in controllers):
+            return None
+        return _AdaptiveBatch(controllers)
+
+
+def _margins(Z: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """:func:`pd_margin` of N estimates (N, 5) → (N,), the generated pd_terms elementwise."""
+    m22, det0, det2 = vectorized_model().pd_terms(tuple(Z[:, j] for j in range(5)))
+    ok = (np.asarray(m22) > 0.0) & (np.asarray(det0) > 0.0)
+    root0 = np.where(ok, np.sqrt(np.where(ok, det0, 0.0)), 0.0)
+    return root0 - np.sqrt(det2) - delta
+
+
+class _AdaptiveBatch(TrackingBatch):
+    """Adaptive inverse dynamics for N robots, each with its own α̂ (the expressions of
+    AdaptiveInverseDynamics; a robot on the boundary of S takes the scalar projection)."""
+
+    def __init__(self, controllers) -> None:
+        super().__init__(controllers)
+        first = controllers[0]
+        self.adapt = first.adapt
+        self.tau = first.accel_filter_tau
+        self._preg = stack_params([c.model._p for c in controllers])
+        self._D = np.array([c._D for c in controllers], dtype=float)  # (N, 2)
+        self._BtP = np.array([c._BtP for c in controllers], dtype=float)  # (N, 2, 4)
+        self._ginv = np.array([c._ginv for c in controllers], dtype=float)  # (N, 5)
+        self._alpha0 = np.array([c._alpha0 for c in controllers], dtype=float)  # (N, 5)
+        self._delta = np.array([c._delta for c in controllers], dtype=float)
+        self._prev: tuple[float, np.ndarray] | None = None
+        self._acc: np.ndarray | None = None
+
+    def initial_state(self, Y0):
+        """α̂(0) of every robot, (N, 5)."""
+        return self._alpha0.copy()
+
+    def reset(self, Y0) -> None:
+        """α̂ back to α̂(0); the acceleration estimates forget their past."""
+        super().reset(Y0)
+        self._prev = None
+        self._acc = None
+
+    def _reg(self, q1, q2, dq1, dq2, a1, a2):
+        return self._gen.regressor(q1, q2, dq1, dq2, a1, a2, self._preg)
+
+    def output(self, t, Y, Z):
+        """U = Y(q, q̇, a) α̂ + D q̇, (N, 2)."""
+        _, _, _, _, a1, a2 = self.xi_a(t, Y)
+        dq1, dq2 = Y[:, 2], Y[:, 3]
+        R = self._reg(Y[:, 0], Y[:, 1], dq1, dq2, a1, a2)
+        z0, z1, z2, z3, z4 = (Z[:, j] for j in range(5))
+        u1 = R[0] * z0 + R[1] * z1 + R[2] * z2 + R[3] * z3 + R[4] * z4 + self._D[:, 0] * dq1
+        u2 = R[5] * z0 + R[6] * z1 + R[7] * z2 + R[8] * z3 + R[9] * z4 + self._D[:, 1] * dq2
+        return np.stack(np.broadcast_arrays(u1, u2), axis=1)
+
+    def derivative(self, t, Y, Z, U, DDQ=None):
+        """α̂' (N, 5); robots on the boundary of S projected by their own object."""
+        if not self.adapt:
+            return np.zeros_like(Z)
+        e1, e2, de1, de2, _, _ = self.xi_a(t, Y)
+        p = self._BtP
+        w1 = p[:, 0, 0] * e1 + p[:, 0, 1] * e2 + p[:, 0, 2] * de1 + p[:, 0, 3] * de2
+        w2 = p[:, 1, 0] * e1 + p[:, 1, 1] * e2 + p[:, 1, 2] * de1 + p[:, 1, 3] * de2
+        q1, q2, dq1, dq2 = Y[:, 0], Y[:, 1], Y[:, 2], Y[:, 3]
+        al = tuple(Z[:, j] for j in range(5))
+        m11, m12, m22 = self._gen.mass_alpha(q1, q2, al)
+        det = m11 * m22 - m12 * m12
+        s1 = (m22 * w1 - m12 * w2) / det
+        s2 = (m11 * w2 - m12 * w1) / det
+        R = self._reg(q1, q2, dq1, dq2, DDQ[:, 0], DDQ[:, 1])
+        gi = self._ginv
+        rate = np.stack([-gi[:, i] * (R[i] * s1 + R[5 + i] * s2) for i in range(5)], axis=1)
+        edge = np.flatnonzero(_margins(Z, self._delta) <= 0.0)
+        tt = np.broadcast_to(np.asarray(t, dtype=float), (self.n,))
+        for i in edge.tolist():  # rare: the scalar law's projection for this robot
+            rate[i] = self.controllers[i].derivative(float(tt[i]), Y[i], Z[i], U[i], DDQ[i])
+        return rate
+
+    def advance(self, t, Y, U, dt) -> None:
+        """α̂ over the last interval with the velocity-difference q̈ (as the scalar advance)."""
+        if not self.adapt:
+            return
+        Y = np.array(Y, dtype=float)
+        prev, self._prev = self._prev, (float(t), Y.copy())
+        if prev is None:
+            return
+        t_prev, Y_prev = prev
+        h = float(t) - t_prev
+        if not h > 0.0:
+            return
+        raw = (Y[:, 2:] - Y_prev[:, 2:]) / h
+        if self.tau > 0.0 and self._acc is not None:
+            beta = 1.0 - math.exp(-h / self.tau)
+            self._acc = self._acc + beta * (raw - self._acc)
+        else:
+            self._acc = raw
+        ym = 0.5 * (Y + Y_prev)
+        tm = t_prev + 0.5 * h
+        acc = self._acc
+        z = np.asarray(self.state, dtype=float)
+        k1 = self.derivative(tm, ym, z, U, acc)  # control.base.rk4_advance, one substep
+        k2 = self.derivative(tm, ym, z + h / 2 * k1, U, acc)
+        k3 = self.derivative(tm, ym, z + h / 2 * k2, U, acc)
+        k4 = self.derivative(tm, ym, z + h * k3, U, acc)
+        z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        for i in np.flatnonzero(_margins(z, self._delta) < 0.0).tolist():
+            z[i] = project_alpha(z[i], self._alpha0[i], delta=float(self._delta[i]))
+        self.state = z
+
+    def signals(self, t, Y, Z):
+        """``alpha_hat`` (N, 5) and ``pd_margin`` (N,)."""
+        return {"alpha_hat": np.array(Z, dtype=float), "pd_margin": _margins(Z, self._delta)}

@@ -173,3 +173,10 @@ class ZeroController(Controller):
     def output(self, t, y, z):
         """No torque: u = [0, 0] N·m."""
         return np.zeros(2)
+
+    @classmethod
+    def batch(cls, controllers):
+        """N passive robots as one batch (:mod:`rrbot_lab.control.batched`)."""
+        from .batched import ZeroBatch
+
+        return ZeroBatch(controllers)

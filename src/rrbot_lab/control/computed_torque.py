@@ -45,6 +45,7 @@ import scipy.linalg as sla
 from ..model.numeric import RobotModel
 from ..params import RobotParams, get_params
 from .base import ControlDesignError, Controller
+from .batched import ControllerBatch, stack_params, vectorized_model, wrap_array
 from .trajectory import CubicTrajectory
 
 __all__ = [
@@ -265,3 +266,60 @@ class ComputedTorque(_Tracking):
         v1, v2 = self._v(e1, e2, de1, de2, a1, a2)
         u1, u2 = self._inv(float(y[0]), float(y[1]), float(y[2]), float(y[3]), v1, v2)
         return np.array([u1, u2])
+
+    @classmethod
+    def batch(cls, controllers: list[ComputedTorque]) -> ControllerBatch:
+        """N computed-torque laws as one :class:`~rrbot_lab.control.batched.ControllerBatch`."""
+        return TrackingBatch(controllers)
+
+
+class TrackingBatch(ControllerBatch):
+    """The tracking laws' shared runtime for N robots: reference, ξ, a = q̈_d − K ξ.
+
+    Each robot keeps its own trajectory, outer-loop gain and model parameters
+    (stacked as arrays); the expressions are those of ``_Tracking._xi_a`` and
+    ``ComputedTorque.output``, the dynamics the generated model's.
+    """
+
+    def __init__(self, controllers) -> None:
+        super().__init__(controllers)
+        trajs = [c.trajectory for c in controllers]
+        t0 = trajs[0]
+        same = all(tr is t0 or (tr._c == t0._c and tr._q0 == t0._q0 and tr._qf == t0._qf
+                                and tr.t0 == t0.t0 and tr.tf == t0.tf) for tr in trajs)
+        self._trajs = [t0] if same else trajs
+        self._K = np.array([c._K for c in controllers], dtype=float)  # (N, 2, 4)
+        self._gen = vectorized_model()
+        if hasattr(controllers[0], "model"):
+            self._p = stack_params([c.model._p for c in controllers])
+
+    def _reference(self, t):
+        if len(self._trajs) == 1:
+            return self._trajs[0].batch(t)
+        t = np.broadcast_to(np.asarray(t, dtype=float), (self.n,))
+        rows = [tr.scalar(float(ti)) for tr, ti in zip(self._trajs, t.tolist(), strict=True)]
+        return tuple(tuple(np.array([r[k][j] for r in rows]) for j in range(2))
+                     for k in range(3))
+
+    def xi_a(self, t, Y) -> tuple[np.ndarray, ...]:
+        """(e1, e2, ė1, ė2, a1, a2), each (N,): errors and a = q̈_d − K ξ."""
+        (qd1, qd2), (dqd1, dqd2), (ddqd1, ddqd2) = self._reference(t)
+        e1 = wrap_array(Y[:, 0] - qd1)
+        e2 = wrap_array(Y[:, 1] - qd2)
+        de1 = Y[:, 2] - dqd1
+        de2 = Y[:, 3] - dqd2
+        k = self._K
+        a1 = ddqd1 - (k[:, 0, 0] * e1 + k[:, 0, 1] * e2 + k[:, 0, 2] * de1 + k[:, 0, 3] * de2)
+        a2 = ddqd2 - (k[:, 1, 0] * e1 + k[:, 1, 1] * e2 + k[:, 1, 2] * de1 + k[:, 1, 3] * de2)
+        return e1, e2, de1, de2, a1, a2
+
+    def v(self, e1, e2, de1, de2, a1, a2):
+        """The outer-loop acceleration (here v = a)."""
+        return a1, a2
+
+    def output(self, t, Y, Z):
+        """U (N, 2): the model's inverse dynamics of v."""
+        e1, e2, de1, de2, a1, a2 = self.xi_a(t, Y)
+        v1, v2 = self.v(e1, e2, de1, de2, a1, a2)
+        u1, u2 = self._gen.inverse(Y[:, 0], Y[:, 1], Y[:, 2], Y[:, 3], v1, v2, self._p)
+        return np.stack(np.broadcast_arrays(u1, u2), axis=1)

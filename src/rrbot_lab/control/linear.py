@@ -47,6 +47,7 @@ import numpy as np
 from ..model.numeric import RobotModel, wrap
 from ..params import RobotParams
 from .base import ControlDesignError, Controller
+from .batched import ControllerBatch, wrap_array
 
 __all__ = [
     "GainDesignError",
@@ -461,6 +462,28 @@ class StateFeedback(Controller):
         return np.array([-(a * e1 + b * e2 + c * y[2] + d * y[3]),
                          -(e * e1 + f * e2 + g * y[2] + h * y[3])])
 
+    @classmethod
+    def batch(cls, controllers: list[StateFeedback]) -> ControllerBatch:
+        """N state feedbacks as one :class:`~rrbot_lab.control.batched.ControllerBatch`."""
+        return _StateFeedbackBatch(controllers)
+
+
+class _StateFeedbackBatch(ControllerBatch):
+    """u = −K x for N robots, each with its own K (the expression of StateFeedback.output)."""
+
+    def __init__(self, controllers) -> None:
+        super().__init__(controllers)
+        self._k = np.array([c._k for c in controllers], dtype=float)  # (N, 2, 4)
+
+    def output(self, t, Y, Z):
+        """U (N, 2) = −K [wrap(q), q̇]."""
+        e1, e2 = wrap_array(Y[:, 0]), wrap_array(Y[:, 1])
+        k = self._k
+        return np.stack([-(k[:, 0, 0] * e1 + k[:, 0, 1] * e2 + k[:, 0, 2] * Y[:, 2]
+                           + k[:, 0, 3] * Y[:, 3]),
+                         -(k[:, 1, 0] * e1 + k[:, 1, 1] * e2 + k[:, 1, 2] * Y[:, 2]
+                           + k[:, 1, 3] * Y[:, 3])], axis=1)
+
 
 # ----- runtime: observer-based output feedback ----------------------------------------------
 def observer_zoh(A, B, L, C, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -594,6 +617,65 @@ class ObserverFeedback(Controller):
         y_w = xt[:2] + np.array([wrap(y[0] - xt[0]), wrap(y[1] - xt[1])])
         Phi, Gu, Gy = self._zoh(float(dt))
         self.state = Phi @ xt + Gu @ np.asarray(u, dtype=float) + Gy @ y_w + shift
+
+    @classmethod
+    def batch(cls, controllers: list[ObserverFeedback]) -> ControllerBatch:
+        """N observer feedbacks as one :class:`~rrbot_lab.control.batched.ControllerBatch`."""
+        return _ObserverBatch(controllers)
+
+
+class _ObserverBatch(ControllerBatch):
+    """N observers x̂ (N, 4) with their own K, L, A, B (the expressions of ObserverFeedback)."""
+
+    def __init__(self, controllers) -> None:
+        super().__init__(controllers)
+        self._K = np.array([c.K for c in controllers])  # (N, 2, 4)
+        self._L = np.array([c.L for c in controllers])  # (N, 4, 2)
+        self._A = np.array([c.A for c in controllers])  # (N, 4, 4)
+        self._B = np.array([c.B for c in controllers])  # (N, 4, 2)
+        self._zoh: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def initial_state(self, Y0):
+        """x̂(0) of each robot from its first measured positions."""
+        return np.array([c.initial_state(y0) for c, y0 in zip(self.controllers, Y0,
+                                                                strict=True)], dtype=float)
+
+    @staticmethod
+    def _x_tilde(Z):
+        return np.stack([wrap_array(Z[:, 0]), wrap_array(Z[:, 1]), Z[:, 2], Z[:, 3]], axis=1)
+
+    def output(self, t, Y, Z):
+        """U = −K x̃ (N, 2)."""
+        return -np.einsum("nij,nj->ni", self._K, self._x_tilde(Z))
+
+    def derivative(self, t, Y, Z, U, DDQ=None):
+        """dx̂/dt = A x̃ + B u + L wrap(y − q̂), (N, 4)."""
+        innov = np.stack([wrap_array(Y[:, 0] - Z[:, 0]), wrap_array(Y[:, 1] - Z[:, 1])], axis=1)
+        return (np.einsum("nij,nj->ni", self._A, self._x_tilde(Z))
+                + np.einsum("nij,nj->ni", self._B, U) + np.einsum("nij,nj->ni", self._L, innov))
+
+    def advance(self, t, Y, U, dt) -> None:
+        """Each robot's exact zero-order-hold step (its own cached Φ, Γ)."""
+        z = self.state
+        shift = np.zeros_like(z)
+        shift[:, 0] = z[:, 0] - wrap_array(z[:, 0])
+        shift[:, 1] = z[:, 1] - wrap_array(z[:, 1])
+        xt = z - shift
+        y_w = xt[:, :2] + np.stack([wrap_array(Y[:, 0] - xt[:, 0]),
+                                    wrap_array(Y[:, 1] - xt[:, 1])], axis=1)
+        mats = self._zoh.get(float(dt))
+        if mats is None:
+            if len(self._zoh) > 8:
+                self._zoh.clear()
+            zoh = [c._zoh(float(dt)) for c in self.controllers]
+            mats = self._zoh[float(dt)] = tuple(np.array([m[j] for m in zoh]) for j in range(3))
+        Phi, Gu, Gy = mats
+        self.state = (np.einsum("nij,nj->ni", Phi, xt) + np.einsum("nij,nj->ni", Gu, U)
+                      + np.einsum("nij,nj->ni", Gy, y_w) + shift)
+
+    def signals(self, t, Y, Z):
+        """``x_hat`` (N, 4)."""
+        return {"x_hat": np.array(Z, dtype=float)}
 
 
 def _zoh_plant(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -36,10 +36,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import RobotParams
+from .batched import ControllerBatch, scalar_hypot
 from .computed_torque import (
     DEFAULT_POLES,
     ComputedTorque,
     OuterLoopDesign,
+    TrackingBatch,
     TrackingDesignError,
     double_integrator,
     lyapunov_P,
@@ -191,3 +193,44 @@ class RobustInverseDynamics(ComputedTorque):
         w1, w2 = self._w(e1, e2, de1, de2)
         return {"v_r": np.array(robust_term_scalar(w1, w2, self._rho, self._phi)),
                 "w_norm": math.hypot(w1, w2)}
+
+    @classmethod
+    def batch(cls, controllers: list[RobustInverseDynamics]) -> ControllerBatch:
+        """N robust laws as one :class:`~rrbot_lab.control.batched.ControllerBatch`."""
+        return _RobustBatch(controllers)
+
+
+class _RobustBatch(TrackingBatch):
+    """Robust inverse dynamics for N robots (the expressions of RobustInverseDynamics)."""
+
+    def __init__(self, controllers) -> None:
+        super().__init__(controllers)
+        self._BtP = np.array([c._BtP for c in controllers], dtype=float)  # (N, 2, 4)
+        self._rho = np.array([c._rho for c in controllers], dtype=float)
+        self._phi = np.array([c._phi for c in controllers], dtype=float)
+
+    def _w(self, e1, e2, de1, de2):
+        p = self._BtP
+        return (p[:, 0, 0] * e1 + p[:, 0, 1] * e2 + p[:, 0, 2] * de1 + p[:, 0, 3] * de2,
+                p[:, 1, 0] * e1 + p[:, 1, 1] * e2 + p[:, 1, 2] * de1 + p[:, 1, 3] * de2)
+
+    def _term(self, w1, w2):
+        """v_r (robust_term_scalar, elementwise)."""
+        n = scalar_hypot(w1, w2)
+        rho, phi = self._rho, self._phi
+        inside = (phi > 0.0) & (n <= phi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(inside, rho / np.where(phi > 0.0, phi, 1.0),
+                         np.where(n == 0.0, 0.0, rho / np.where(n == 0.0, 1.0, n)))
+        return -s * w1, -s * w2, n
+
+    def v(self, e1, e2, de1, de2, a1, a2):
+        """v = a + v_r."""
+        r1, r2, _ = self._term(*self._w(e1, e2, de1, de2))
+        return a1 + r1, a2 + r2
+
+    def signals(self, t, Y, Z):
+        """``v_r`` (N, 2) and ``w_norm`` (N,)."""
+        e1, e2, de1, de2, _, _ = self.xi_a(t, Y)
+        r1, r2, n = self._term(*self._w(e1, e2, de1, de2))
+        return {"v_r": np.stack([r1, r2], axis=1), "w_norm": n}

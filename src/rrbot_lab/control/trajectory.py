@@ -87,6 +87,24 @@ class CubicTrajectory:
             ddq.append(2.0 * c2 + 6.0 * s * c3)
         return tuple(q), tuple(dq), tuple(ddq)
 
+    def batch(self, t) -> tuple[tuple[np.ndarray, ...], ...]:
+        """``(q_d, q̇_d, q̈_d)`` at times ``t`` (float or (N,)), each a tuple of n arrays.
+
+        The expressions of :meth:`scalar`, elementwise (held outside ``[t0, tf]``).
+        """
+        t = np.asarray(t, dtype=float)
+        before, after = t < self.t0, t > self.tf
+        s = t - self.t0
+        q, dq, ddq = [], [], []
+        for (c0, c1, c2, c3), a, b in zip(self._c, self._q0, self._qf, strict=True):
+            qj = c0 + s * (c1 + s * (c2 + s * c3))
+            dqj = c1 + s * (2.0 * c2 + 3.0 * s * c3)
+            ddqj = 2.0 * c2 + 6.0 * s * c3
+            q.append(np.where(before, a, np.where(after, b, qj)))
+            dq.append(np.where(before | after, 0.0, dqj))
+            ddq.append(np.where(before | after, 0.0, ddqj))
+        return tuple(q), tuple(dq), tuple(ddq)
+
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q_d, q̇_d, q̈_d)`` at time t, each shape (n,) (rad, rad/s, rad/s²)."""
         q, dq, ddq = self.scalar(float(t))

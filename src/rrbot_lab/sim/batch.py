@@ -1,0 +1,747 @@
+"""Many perturbed robots of one experiment at once: :func:`simulate_batch`.
+
+The grader and ``rrbot sweep`` run one controller design on hundreds of
+robots (parameter changes, start states, sensor and torque noise, delays,
+impulses: :class:`~rrbot_lab.sim.variation.RobotCase`). :func:`simulate_batch`
+runs N of them together and returns the N :class:`~rrbot_lab.sim.result.SimResult`
+that N calls of :func:`rrbot_lab.sim.core.simulate` would return (same
+semantics, same shape, assembled by the core's
+:func:`~rrbot_lab.sim.core.assemble_result`), with the controllers evaluated
+as one batch (:func:`rrbot_lab.control.batched.batch_controllers`: vectorised
+for the built-in laws, one object per robot otherwise):
+
+* **model backend, continuous** (the ``ode45`` semantics): one Dormand–Prince
+  integration of all N states ``[x, z]`` (:class:`~rrbot_lab.sim.ode_batch.BatchDopri`),
+  each robot with its own steps, the dynamics evaluated for all robots at once
+  from the generated model code (:func:`~rrbot_lab.control.batched.vectorized_model`);
+  an impulse splits a robot's run where its own impulse falls;
+* **model backend, sampled**: the core's sampled loop for all robots at once
+  (measure, advance, output, zero-order hold, each robot's own transport
+  delay and impulse), the robot between events integrated by the same batch
+  integrator;
+* **physics backend**: the same sampled loop; between samples every robot's
+  MuJoCo model steps in MuJoCo's multi-threaded ``mujoco.rollout`` (one
+  ``MjModel`` per robot, its own torques per physics step: the held command,
+  the delayed switch, an impulse's one step of effort), bit-for-bit the steps
+  :class:`~rrbot_lab.sim.physics.PhysicsRobot` takes.
+
+Agreement with single runs: the physics backend's states are the single runs'
+exactly (the same ``mj_step``); the model backend's equal them to rounding
+(NumPy's arithmetic instead of Python floats: last-bit differences that the
+integrator's error control keeps far below its tolerance), and the sampled
+model backend to the integrator's tolerance (the single run integrates each
+interval with the compiled kernel). A robot that meets anything unusual (its
+controller raised or returned garbage, MuJoCo flagged a bad state, the
+sampled model blew up between samples) is run again alone through
+:func:`~rrbot_lab.sim.core.simulate`, so its status and traceback are exactly
+a single run's. The wall-time budget applies to the batch as a whole;
+the evaluation budget to each robot.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.base import Controller
+from ..control.batched import ControllerBatch, batch_controllers, vectorized_model
+from ..errors import OptionError
+from ..params import RobotParams
+from .core import (
+    DIVERGENCE_LIMIT,
+    TORQUE_SANITY_LIMIT,
+    Budget,
+    ControllerFault,
+    Disturbances,
+    _budget_status,
+    assemble_result,
+    simulate,
+    torque_limit_array,
+    torque_or_fault,
+)
+from .result import SimResult
+from .timing import Timing
+
+__all__ = ["BatchRobot", "simulate_batch"]
+
+#: MuJoCo's full physics state (time, qpos, qvel, …) and the torques it takes per step
+_STATE_SPEC = None  # set on first physics use (keeps mujoco out of model-only imports)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BatchRobot:
+    """One robot of a batch: what a single run would get besides the controller.
+
+    Attributes
+    ----------
+    x0 : tuple of 4 float
+        Start state, rad and rad/s.
+    timing : Timing
+        Its timing; every robot of a batch has the same mode and rate, delays may differ.
+    params : RobotParams or None
+        Model backend: the plant (required). Physics: the URDF rewritten with
+        these numbers, None for the URDF as it is.
+    noise_std : float or (float, float)
+        Measurement noise σ (rad; or rad and rad/s), sampled timing only.
+    seed : int
+        Noise seed (as in a single run).
+    disturbances : Disturbances or None
+        Torque noise and an impulse.
+    """
+
+    x0: tuple[float, float, float, float]  # rad, rad/s
+    timing: Timing
+    params: RobotParams | None = None
+    noise_std: float | tuple[float, float] = 0.0  # rad (, rad/s)
+    seed: int = 0
+    disturbances: Disturbances | None = None
+
+
+# ----- plants of N robots ----------------------------------------------------------------------
+class _ModelPlants:
+    """N ModelPlants' ODEs evaluated together (per-robot parameters)."""
+
+    backend = "model"
+
+    def __init__(self, robots: Sequence[BatchRobot], ode: dict, use_compiled: bool) -> None:
+        from .model_backend import ModelPlant
+
+        self.plants = [ModelPlant(r.params, noise_std=r.noise_std, seed=r.seed,
+                                  use_compiled=use_compiled, ode=ode) for r in robots]
+        self.ode = self.plants[0].ode
+        self.n = len(self.plants)
+        self.quantum = None
+        from ..control.batched import stack_params
+
+        self._p = stack_params([pl.model._p for pl in self.plants])
+        self._gen = vectorized_model()
+        self.x = np.zeros((self.n, 4))
+        self.held = np.zeros((self.n, 2))
+        self.rerun = np.zeros(self.n, dtype=bool)
+        self.noisy = np.array([pl.noisy for pl in self.plants])
+        self.names = [pl.name for pl in self.plants]
+        self._solver = None
+
+    def accel(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """q̈ (N,), (N,) of every robot from X (N, 4) and applied U (N, 2)."""
+        a1, a2 = self._gen.accel(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], U[:, 1], self._p)
+        return np.broadcast_to(a1, (len(X),)), np.broadcast_to(a2, (len(X),))
+
+    def mass(self, Q: np.ndarray) -> np.ndarray:
+        """M(q) of every robot, (N, 2, 2)."""
+        m11, m12, m22 = (np.broadcast_to(v, (len(Q),)) for v in
+                         self._gen.mass(Q[:, 0], Q[:, 1], self._p))
+        return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
+
+    def impulse(self, X: np.ndarray, idx: np.ndarray, joints: np.ndarray,
+                sizes: np.ndarray) -> None:
+        """Δq̇ = M(q)⁻¹ e_j size for robots ``idx`` (in place on X)."""
+        if not len(idx):
+            return
+        M = self.mass(X)[idx]
+        b = np.zeros((len(idx), 2))
+        b[np.arange(len(idx)), joints - 1] = sizes
+        X[idx, 2:] += np.linalg.solve(M, b[..., None])[..., 0]
+
+    # sampled
+    def reset(self, X0: np.ndarray, n_samples: int) -> None:
+        self.x = np.array(X0, dtype=float)
+        self.held = np.zeros((self.n, 2))
+        self._noise = _pre_drawn([pl.noise for pl in self.plants], n_samples)
+        o = self.ode
+
+        def fun(t, S, live):
+            a1, a2 = self.accel(S, self.held)
+            return np.stack([S[:, 2], S[:, 3], a1, a2], axis=1), np.zeros(self.n, dtype=bool)
+
+        def stop(t, S, ok):
+            big = ok & ~np.all(np.abs(S) <= DIVERGENCE_LIMIT, axis=1)
+            return [(i, "diverged") for i in np.flatnonzero(big).tolist()]
+
+        from .ode_batch import BatchDopri
+
+        self._fun, self._stop = fun, stop
+        self._make = lambda: BatchDopri(fun, self.n, 4, o["rtol"], o["atol"], o["max_step"],
+                                        stop=stop)
+
+    def true_state(self) -> np.ndarray:
+        return self.x.copy()
+
+    def measure(self, k: int, positions_only: bool) -> np.ndarray:
+        y = self.x + self._noise[:, k] if self._noise is not None else self.x.copy()
+        return y[:, :2].copy() if positions_only else y
+
+    def run(self, dt: np.ndarray, live: np.ndarray) -> None:
+        """Every robot in ``live`` for its own ``dt`` (N,) under its held torque."""
+        solver = self._make()
+        end = solver.integrate(np.zeros(self.n), dt, self.x, live)
+        bad = live & (solver.stopped() | ~np.all(np.isfinite(end), axis=1))
+        self.rerun |= bad  # blew up between samples: its single run says how, exactly
+        self.x = np.where(live[:, None], end, self.x)
+        for i in np.flatnonzero(live).tolist():
+            st = self.plants[i]._stats
+            st["n_steps"] += int(solver.n_steps[i])
+            st["n_rejected"] += int(solver.n_rejected[i])
+            st["n_evals"] += int(solver.n_evals[i])
+
+    def interval(self, t, t_end, eps, live, switch_t, switch_u, imp_t, imp_j, imp_s) -> None:
+        """From t to t_end: a command switch and an impulse per robot where due (NaN: none).
+
+        As the core's loop: run to each event in time order (no run when it is
+        within ``eps`` of now), act on it, then run to the end of the interval.
+        """
+        now = np.full(self.n, float(t))
+        both = ~np.isnan(switch_t) & ~np.isnan(imp_t)
+        first = np.fmin(switch_t, imp_t)
+        second = np.where(both, np.fmax(switch_t, imp_t), np.nan)
+        for tgt in (first, second):
+            has = live & ~np.isnan(tgt)
+            if not has.any():
+                continue
+            go = has & (tgt > now + eps)
+            if go.any():
+                self.run(np.where(go, tgt - now, 0.0), go)
+                now = np.where(go, tgt, now)
+            sw = has & (switch_t == tgt)
+            self.held[sw] = switch_u[sw]
+            switch_t = np.where(sw, np.nan, switch_t)
+            kick = np.flatnonzero(has & (imp_t == tgt))
+            self.impulse(self.x, kick, imp_j[kick], imp_s[kick])
+            imp_t[kick] = np.nan
+        go = live & (t_end > now + eps)
+        if go.any():
+            self.run(np.where(go, t_end - now, 0.0), go)
+
+    def meta(self, i: int) -> dict:
+        return self.plants[i].meta()
+
+
+class _PhysicsPlants:
+    """N MuJoCo robots stepped by MuJoCo's threaded rollout between samples."""
+
+    backend = "physics"
+
+    def __init__(self, robots: Sequence[BatchRobot], *, urdf, timestep: float, integrator: str,
+                 nthread: int | None) -> None:
+        import mujoco
+        from mujoco import rollout
+
+        from .physics import PhysicsRobot
+
+        self.mj = mujoco
+        self.robots = [PhysicsRobot(urdf=urdf, timestep=timestep, noise_std=r.noise_std,
+                                    seed=r.seed, integrator=integrator, params=r.params)
+                       for r in robots]
+        self.n = len(self.robots)
+        self.quantum = self.robots[0].timestep
+        self.names = ["urdf"] * self.n
+        self.noisy = np.array([r._noisy for r in self.robots])
+        self.models = [r.model for r in self.robots]
+        first = self.robots[0]
+        if not all(r._contiguous for r in self.robots):
+            raise OptionError("batched physics needs joint1, joint2 at qpos/qvel 0 and 1")
+        self.spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self.ctrl_spec = int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
+        self.nstate = mujoco.mj_stateSize(first.model, self.spec)
+        self.nthread = max(1, min(nthread or os.cpu_count() or 1, self.n))
+        self.pool = rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self.datas = [mujoco.MjData(first.model) for _ in range(self.nthread)]
+        self.rerun = np.zeros(self.n, dtype=bool)
+        self.held = np.zeros((self.n, 2))
+
+    def close(self) -> None:
+        self.pool.close()
+
+    def reset(self, X0: np.ndarray, n_samples: int) -> None:
+        self.state = np.empty((self.n, self.nstate))
+        for i, r in enumerate(self.robots):
+            r.reset()
+            r.set_state(X0[i])
+            self.mj.mj_getState(r.model, r.data, self.state[i], self.spec)
+        self.held = np.zeros((self.n, 2))
+        self._noise = _pre_drawn([r._noise for r in self.robots], n_samples)
+
+    def true_state(self) -> np.ndarray:
+        return self.state[:, 1:5].copy()
+
+    def measure(self, k: int, positions_only: bool) -> np.ndarray:
+        x = self.true_state()
+        y = x + self._noise[:, k] if self._noise is not None else x
+        return y[:, :2].copy() if positions_only else y
+
+    def interval(self, t, t_end, eps, live, switch_t, switch_u, imp_t, imp_j, imp_s) -> None:
+        """``round((t_end − t) / h)`` physics steps with each robot's torque per step."""
+        h = self.quantum
+        nstep = int(round((t_end - t) / h))
+        ctrl = np.repeat(self.held[:, None, :], nstep, axis=1)
+        has = live & ~np.isnan(switch_t)
+        if has.any():
+            k = np.rint((switch_t - t) / h).astype(int)
+            for i in np.flatnonzero(has).tolist():
+                ctrl[i, k[i]:] = switch_u[i]
+                self.held[i] = switch_u[i]
+        kick = live & ~np.isnan(imp_t)
+        if kick.any():
+            k = np.rint((imp_t - t) / h).astype(int)
+            for i in np.flatnonzero(kick).tolist():
+                ctrl[i, k[i], int(imp_j[i]) - 1] += float(imp_s[i]) / h
+        idx = np.flatnonzero(live)
+        if not len(idx):
+            return
+        models = [self.models[i] for i in idx.tolist()]
+        out, _ = self.pool.rollout(models, self.datas, self.state[idx], ctrl[idx],
+                                   control_spec=self.ctrl_spec, nstep=nstep)
+        end = out[:, -1]
+        self.state[idx] = end
+        bad = ~np.all(np.isfinite(end), axis=1)
+        self.rerun[idx[bad]] = True  # MuJoCo's own words for it come from the single run
+
+    def meta(self, i: int) -> dict:
+        from .physics import PhysicsPlant
+
+        return PhysicsPlant(self.robots[i]).meta()
+
+
+def _pre_drawn(noises, n_samples: int) -> np.ndarray | None:
+    """Each robot's measurement noise for every sample, (N, n, 4) (the same draws, in order)."""
+    if not any(nz.active for nz in noises):
+        return None
+    out = np.zeros((len(noises), n_samples, 4))
+    for i, nz in enumerate(noises):
+        if nz.active:
+            nz.reset()
+            out[i] = nz._scale * nz._rng.standard_normal((n_samples, 4))
+            nz.reset()
+    return out
+
+
+# ----- the loops -------------------------------------------------------------------------------
+def _torque_faults(batch: ControllerBatch, U: np.ndarray, t, live: np.ndarray) -> dict:
+    """Robots whose torques fail the core's check: index → ControllerFault (its message)."""
+    fine = np.all(np.isfinite(U), axis=1) & np.all(np.abs(U) <= TORQUE_SANITY_LIMIT, axis=1)
+    out = {}
+    for i in np.flatnonzero(live & ~fine).tolist():
+        ti = float(t) if np.ndim(t) == 0 else float(t[i])
+        try:
+            torque_or_fault(batch.controllers[i], U[i].copy(), ti)
+        except ControllerFault as fault:
+            out[i] = fault
+    return out
+
+
+def _continuous(plants: _ModelPlants, batch: ControllerBatch, X0, duration, limit, dists,
+                budget, sample_dt, ode):
+    """All robots' ``[x, z]`` in one batch Dormand–Prince run (core._run_continuous, ×N)."""
+    from .ode_batch import BatchDopri
+
+    N = plants.n
+    positions_only = batch.measures == "positions"
+    Y0 = X0[:, :2] if positions_only else X0
+    batch.reset(Y0.copy())
+    rerun = np.zeros(N, dtype=bool)
+    for i in batch.faults:
+        rerun[i] = True
+    Z0 = np.array(batch.state, dtype=float).reshape(N, -1)
+    nz = Z0.shape[1]
+    lim = limit
+    needs_acc = batch.needs_acceleration
+    wall0 = time.perf_counter()
+
+    def fun(t, S, live):
+        batch.active = live
+        Y = S[:, :2] if positions_only else S[:, :4]
+        Z = S[:, 4:]
+        batch.faults = {}
+        U = batch.output(t, Y, Z)
+        bad = np.zeros(N, dtype=bool)
+        bad[list(batch.faults)] = True
+        fine = np.all(np.isfinite(U), axis=1) & np.all(np.abs(U) <= TORQUE_SANITY_LIMIT,
+                                                       axis=1)
+        bad |= live & ~fine
+        Uc = U if lim is None else np.clip(U, -lim, lim)
+        a1, a2 = plants.accel(S, Uc)
+        cols = [S[:, 2], S[:, 3], a1, a2]
+        if nz:
+            Zd = batch.derivative(t, Y, Z, U, np.stack([a1, a2], axis=1) if needs_acc else None)
+            bad[list(batch.faults)] = True
+            cols += [Zd[:, j] for j in range(nz)]
+        return np.stack(cols, axis=1), bad
+
+    def stop(t, S, ok):
+        out = []
+        big = ok & ~np.all(np.abs(S[:, :4]) <= DIVERGENCE_LIMIT, axis=1)
+        for i in np.flatnonzero(big).tolist():
+            out.append((i, f"diverged at t={t[i]:.3f} s (|state| > {DIVERGENCE_LIMIT:g})"))
+        over = ok & (solver.n_evals >= budget.max_evals)
+        wall = time.perf_counter() - wall0
+        if wall > budget.wall_s:
+            over = ok
+        for i in np.flatnonzero(over & ~big).tolist():
+            out.append((i, _budget_status(float(t[i]), budget, int(solver.n_evals[i]), wall)))
+        return out
+
+    n_samples = int(round(duration / sample_dt)) + 1
+    t_eval = np.array([i * sample_dt for i in range(n_samples)])
+    solver = BatchDopri(fun, N, 4 + nz, ode["rtol"], ode["atol"], ode["max_step"],
+                        t_eval=t_eval, stop=stop)
+    S = np.hstack([X0, Z0])
+    imp_t = np.array([d.impulse[0] if d.impulse is not None and d.impulse[0] < duration
+                      else np.inf for d in dists])
+    live = ~rerun
+    first_end = np.where(np.isfinite(imp_t), imp_t, duration)
+    S = solver.integrate(np.zeros(N), first_end, S, live)
+    kick = live & np.isfinite(imp_t) & ~solver.stopped()
+    if kick.any():
+        idx = np.flatnonzero(kick)
+        X = S[:, :4].copy()
+        plants.impulse(X, idx, np.array([dists[i].impulse[1] for i in idx]),
+                       np.array([dists[i].impulse[2] for i in idx], dtype=float))
+        S[:, :4] = X
+        solver.integrate(np.where(kick, imp_t, 0.0), np.full(N, float(duration)), S, kick)
+    rerun |= np.array([s == "fault" for s in solver.status])
+    # the torques (and signals) at the output times, every robot at once per time
+    out = solver.out
+    m = len(t_eval)
+    U = np.zeros((N, m, 2))
+    logged_rows: list[dict] = []
+    for k in range(m):
+        Sk = out[:, k]
+        Y = Sk[:, :2] if positions_only else Sk[:, :4]
+        have = (solver.k_out > k) & ~rerun
+        batch.active = have
+        with np.errstate(all="ignore"):
+            batch.faults = {}
+            U[:, k] = batch.output(float(t_eval[k]), Y, Sk[:, 4:])
+            if batch.logs_signals:
+                logged_rows.append(batch.signals(float(t_eval[k]), Y, Sk[:, 4:]))
+        bad = [*batch.faults, *_torque_faults(batch, U[:, k], float(t_eval[k]), have)]
+        rerun[bad] = True  # a torque that fails at an output time: the single run's truncation
+    results = []
+    for i in range(N):
+        if rerun[i]:
+            results.append(None)
+            continue
+        mi = int(solver.k_out[i])
+        t = t_eval[:mi].copy()
+        Si = out[i, :mi]
+        X, Z = Si[:, :4].copy(), Si[:, 4:].copy()
+        Ui = U[i, :mi].copy()
+        logged = {}
+        for key in (logged_rows[0] if logged_rows else {}):
+            logged[key] = np.array([row[key][i] for row in logged_rows[:mi]], dtype=float)
+        Ua = None if lim is None else np.clip(Ui, -lim, lim)
+        stats = {"n_steps": int(solver.n_steps[i]), "n_rejected": int(solver.n_rejected[i]),
+                 "n_evals": int(solver.n_evals[i])}
+        meta = {**plants.meta(i), **stats, **{k: ode[k] for k in ("rtol", "atol", "max_step")},
+                "integrator": "dp45", "sample_dt": sample_dt}
+        results.append((t, X, Ui, Ua, Z, None, logged, solver.status[i] or "ok", "", meta))
+    return results
+
+
+def _sampled(plants, batch: ControllerBatch, robots, X0, duration, limit, dists, budget):
+    """The core's sampled loop (core._run_sampled) for all robots at once."""
+    N = plants.n
+    q = plants.quantum
+    per, dly = [], []
+    for r in robots:
+        if q:
+            k, d = r.timing.steps(q)
+            per.append(k * q)
+            dly.append(d * q)
+        else:
+            per.append(r.timing.period)
+            dly.append(r.timing.delay)
+    if len(set(per)) != 1:
+        raise OptionError("a batch runs at one sample rate; these robots have "
+                          f"{sorted(set(per))} s periods")
+    period = per[0]
+    delay = np.array(dly, dtype=float)
+    n = int(round(duration / period)) + 1
+    positions_only = batch.measures == "positions"
+    ny = 2 if positions_only else 4
+    plants.reset(X0, n)
+    eps = 1e-9 * period
+    # torque noise: each robot's own stream, one (2,) draw per sample, in order
+    tn_std = np.array([d.torque_noise_std for d in dists], dtype=float)
+    tnoise = np.zeros((N, n, 2))
+    for i, d in enumerate(dists):
+        if d.torque_noise_std > 0:
+            tnoise[i] = np.random.default_rng([int(d.seed), 7]).standard_normal((n, 2))
+    imp_t = np.full(N, np.nan)
+    imp_j = np.zeros(N, dtype=int)
+    imp_s = np.zeros(N)
+    for i, d in enumerate(dists):
+        if d.impulse is not None:
+            ti = d.impulse[0]
+            imp_t[i] = round(ti / q) * q if q else ti
+            imp_j[i], imp_s[i] = d.impulse[1], d.impulse[2]
+    X = np.full((N, n, 4), np.nan)
+    Ua = np.zeros((N, n, 2))
+    Y = np.zeros((N, n, ny))
+    U = np.zeros((N, n, 2))
+    Zs: list[np.ndarray] = []
+    sig_rows: list[dict] = []
+    cmds = np.zeros((n, N, 2))  # each sample's applied command (clipped, noisy)
+    nxt = np.zeros(N, dtype=int)  # each robot's next command to act (the core's deque)
+    m = np.zeros(N, dtype=int)
+    status: list[str | None] = [None] * N
+    detail = [""] * N
+    live = np.ones(N, dtype=bool)
+    rerun = plants.rerun
+    prev = None
+    stateful = True
+    wall0 = time.perf_counter()
+    for i in range(n):
+        t = i * period
+        x = plants.true_state()
+        big = live & ~np.all(np.abs(x) <= DIVERGENCE_LIMIT, axis=1)
+        for j in np.flatnonzero(big).tolist():
+            status[j] = f"diverged at t={t:.3f} s (|state| > {DIVERGENCE_LIMIT:g})"
+        live &= ~big & ~rerun
+        y = plants.measure(i, positions_only)
+        batch.active = live
+        batch.faults = {}
+        with np.errstate(all="ignore"):
+            if prev is None:
+                batch.reset(y)
+                stateful = batch.stateful
+            elif stateful:
+                tp, yp, up = prev
+                if t > tp:
+                    batch.advance(tp, yp, up, t - tp)
+            faults = dict(batch.faults)
+            z = np.array(batch.state, dtype=float).reshape(N, -1) if stateful else \
+                np.zeros((N, 0))
+            batch.faults = {}
+            u = batch.output(t, y, z)
+            faults.update(batch.faults)
+            faults.update(_torque_faults(batch, u, t, live))
+            sig = None
+            if batch.logs_signals:
+                batch.faults = {}
+                sig = batch.signals(t, y, z)
+                faults.update(batch.faults)
+        for j, fault in faults.items():
+            if live[j]:
+                status[j], detail[j] = fault.status, fault.detail
+                if not batch.vectorized:
+                    rerun[j] = True  # its own code's fault: the single run tells it exactly
+        for j in faults:
+            live[j] = False
+        prev = (t, y, u)
+        a = u if limit is None else np.clip(u, -limit, limit)
+        a = a + tn_std[:, None] * tnoise[:, i] if tn_std.any() else a
+        cmds[i] = a
+        # commands due now act from this instant on
+        held = plants.held
+        while True:
+            due = live & (nxt <= i) & (nxt * period + delay <= t + eps)
+            if not due.any():
+                break
+            held[due] = cmds[nxt[due], np.flatnonzero(due)]
+            nxt[due] += 1
+        X[live, i] = x[live]
+        Ua[live, i] = held[live]
+        Y[live, i] = y[live]
+        U[live, i] = u[live]
+        Zs.append(z)
+        if sig is not None:
+            sig_rows.append(sig)
+        m[live] = i + 1
+        if i == n - 1:
+            break
+        wall = time.perf_counter() - wall0
+        if i >= budget.max_evals or wall > budget.wall_s:
+            for j in np.flatnonzero(live).tolist():
+                status[j] = _budget_status(t, budget, i, wall)
+            live[:] = False
+        if not live.any():
+            break
+        t_end = t + period
+        cand = live & (nxt <= i) & (nxt * period + delay < t_end - eps)
+        switch_t = np.where(cand, nxt * period + delay, np.nan)
+        switch_u = cmds[np.minimum(nxt, i), np.arange(N)]
+        nxt[cand] += 1
+        in_imp = live & ~np.isnan(imp_t) & (t - eps <= imp_t) & (imp_t < t_end - eps)
+        it = np.where(in_imp, imp_t, np.nan)
+        plants.interval(t, t_end, eps, live, switch_t, switch_u, it, imp_j, imp_s)
+        imp_t = np.where(in_imp, np.nan, imp_t)
+    results = []
+    Zarr = np.stack(Zs, axis=1) if Zs else np.zeros((N, 0, 0))  # (N, samples, nz)
+    for j in range(N):
+        if rerun[j]:
+            results.append(None)
+            continue
+        mj = int(m[j])
+        d = dists[j]
+        ua = Ua[j, :mj].copy() if (limit is not None or delay[j] > 0 or
+                                   d.torque_noise_std > 0) else None
+        logged = {}
+        for key in (sig_rows[0] if sig_rows else {}):
+            logged[key] = np.array([np.asarray(r[key][j], dtype=float) for r in sig_rows[:mj]])
+        Zj = Zarr[j, :mj].reshape(mj, -1) if mj else np.zeros((0, 0))
+        meta = {**plants.meta(j), "period_s": period, "delay_s": float(delay[j])}
+        results.append((np.arange(mj) * period, X[j, :mj].copy(), U[j, :mj].copy(), ua, Zj,
+                        Y[j, :mj].copy() if plants.noisy[j] else None, logged,
+                        status[j] or "ok", detail[j], meta))
+    return results
+
+
+# ----- the entry point -------------------------------------------------------------------------
+def simulate_batch(
+    backend: str,
+    controllers: Sequence[Controller],
+    robots: Sequence[BatchRobot],
+    *,
+    duration: float,
+    reference: Callable | None = None,
+    torque_limit=None,
+    budget: Budget | None = None,
+    sample_dt: float = 0.01,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_step: float = 0.01,
+    use_compiled: bool = True,
+    timestep: float = 0.001,
+    integrator: str = "euler",
+    urdf=None,
+    nthread: int | None = None,
+) -> list[SimResult]:
+    """Run controller i on robot i for every i, together; the N single runs' results.
+
+    Parameters
+    ----------
+    backend : {"model", "physics"}
+        The ODE model or the MuJoCo robot.
+    controllers : sequence of Controller, length N
+        One object per robot (each keeps its robot's state; distinct objects).
+    robots : sequence of BatchRobot, length N
+        Start, timing, plant, noise, disturbances of each robot.
+    duration : float
+        Simulated time, s (the same for all).
+    reference : callable, optional
+        ``reference(t) -> (q_d, dq_d, ddq_d)``, logged as signals.
+    torque_limit : float or (float, float), optional
+        Clip applied torques (``--saturate``); ``u`` keeps the demand.
+    budget : Budget, optional
+        ``max_evals`` per robot; ``wall_s`` for the whole batch.
+    sample_dt : float
+        Output period of continuous runs, s.
+    rtol, atol, max_step : float
+        Model backend's integrator settings.
+    use_compiled : bool
+        Model backend: let a robot that is run again alone use the compiled kernel.
+    timestep, integrator, urdf
+        Physics backend: as :func:`~rrbot_lab.sim.physics.simulate_physics`.
+    nthread : int, optional
+        Physics backend: rollout threads (default: the CPUs).
+
+    Returns
+    -------
+    list of SimResult
+        Result i equals ``simulate`` of controller i on robot i (module notes).
+
+    Raises
+    ------
+    OptionError
+        Mismatched lengths, mixed timing modes or rates, a continuous physics
+        robot, noise on continuous timing, bad x0 or duration (one line).
+    """
+    controllers = list(controllers)
+    robots = list(robots)
+    N = len(robots)
+    if len(controllers) != N or N == 0:
+        raise OptionError(f"simulate_batch needs one controller per robot (got {len(controllers)}"
+                          f" controllers for {N} robots)")
+    if backend not in ("model", "physics"):
+        raise OptionError(f"simulate_batch runs the model or physics backend, not {backend!r}")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise OptionError(f"duration={duration!r} must be a finite number > 0 s")
+    duration = float(duration)
+    X0 = np.array([np.asarray(r.x0, dtype=float).ravel() for r in robots])
+    if X0.shape != (N, 4) or not np.all(np.isfinite(X0)):
+        raise OptionError("every robot's x0 must be 4 finite numbers [θ1, θ2, θ̇1, θ̇2] "
+                          "(rad, rad/s)")
+    modes = {r.timing.mode for r in robots}
+    if len(modes) != 1:
+        raise OptionError("a batch runs one timing mode; these robots mix continuous and "
+                          "sampled")
+    sampled = robots[0].timing.is_sampled
+    if len({r.timing.rate_hz for r in robots}) != 1:
+        raise OptionError("a batch runs at one sample rate")
+    budget = budget or Budget()
+    limit = torque_limit_array(torque_limit)
+    dists = [r.disturbances or Disturbances() for r in robots]
+    ode = {"rtol": rtol, "atol": atol, "max_step": max_step}
+    if backend == "model":
+        if any(r.params is None for r in robots):
+            raise OptionError("model-backend robots need their plant's params")
+        if not sampled and any(d.torque_noise_std > 0 for d in dists):
+            raise OptionError("torque noise needs sampled timing (it is drawn per sample); "
+                              "use --timing sampled")
+    elif not sampled:
+        raise OptionError("the physics robot runs sampled only (it is a robot, not an ODE); "
+                          "use --timing sampled")
+    wall0 = time.perf_counter()
+    batch = batch_controllers(controllers)
+    if backend == "model":
+        plants = _ModelPlants(robots, ode, use_compiled)
+        if not sampled and plants.noisy.any():
+            raise OptionError("measurement noise needs sampled timing (a noisy measurement is "
+                              "taken per sample); use --timing sampled")
+        raw = (_sampled(plants, batch, robots, X0, duration, limit, dists, budget) if sampled
+               else _continuous(plants, batch, X0, duration, limit, dists, budget, sample_dt,
+                                ode))
+    else:
+        plants = _PhysicsPlants(robots, urdf=urdf, timestep=timestep, integrator=integrator,
+                                nthread=nthread)
+        try:
+            raw = _sampled(plants, batch, robots, X0, duration, limit, dists, budget)
+        finally:
+            plants.close()
+    wall = time.perf_counter() - wall0
+    how = {"robots": N, "controller": "vectorised" if batch.vectorized else "per robot",
+           "wall_s": wall}
+    if backend == "physics":
+        how["threads"] = plants.nthread
+    out = []
+    for i, (r, res) in enumerate(zip(robots, raw, strict=True)):
+        if res is None:  # something unusual: this robot's own single run
+            out.append(_single(backend, controllers[i], r, duration=duration,
+                               reference=reference, torque_limit=torque_limit, budget=budget,
+                               sample_dt=sample_dt, ode=ode, use_compiled=use_compiled,
+                               timestep=timestep, integrator=integrator, urdf=urdf))
+            continue
+        t, X, U, Ua, Z, Y, logged, status, detail, meta = res
+        meta = {**meta, "batch": how}
+        out.append(assemble_result(backend=backend, plant=plants.names[i], t=t, x=X, u=U,
+                                   u_applied=Ua, z=Z, y=Y, logged=logged, status=status,
+                                   detail=detail, meta=meta, timing=r.timing, limit=limit,
+                                   reference=reference, wall_s=wall / N))
+    return out
+
+
+def _single(backend, controller, r: BatchRobot, *, duration, reference, torque_limit, budget,
+            sample_dt, ode, use_compiled, timestep, integrator, urdf) -> SimResult:
+    """One robot alone through the core (its exact single run)."""
+    if backend == "model":
+        from .model_backend import ModelPlant
+
+        plant = ModelPlant(r.params, noise_std=r.noise_std, seed=r.seed,
+                           use_compiled=use_compiled, ode=ode)
+        return simulate(plant, controller, timing=r.timing, x0=r.x0, duration=duration,
+                        reference=reference, torque_limit=torque_limit,
+                        disturbances=r.disturbances, budget=budget, sample_dt=sample_dt,
+                        ode=ode)
+    from .physics import PhysicsPlant, PhysicsRobot
+
+    robot = PhysicsRobot(urdf=urdf, timestep=timestep, noise_std=r.noise_std, seed=r.seed,
+                         integrator=integrator, params=r.params)
+    return simulate(PhysicsPlant(robot), controller, timing=r.timing, x0=r.x0,
+                    duration=duration, reference=reference, torque_limit=torque_limit,
+                    disturbances=r.disturbances, budget=budget)

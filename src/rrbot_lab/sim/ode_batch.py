@@ -1,0 +1,211 @@
+"""Dormand–Prince 5(4) for N independent systems at once, each with its own steps.
+
+:func:`rrbot_lab.sim.ode.dopri45` vectorised across robots: robot i runs the
+same method as a single run would (same tableau, error norm, step-size
+control, starting step, dense output; Hairer, Nørsett & Wanner, *Solving ODEs
+I*, §II.4 and §II.6), from its own start ``t0[i]`` to its own end ``tf[i]``,
+accepting and rejecting its own steps, with one NumPy evaluation of the
+right-hand side for all robots per stage. Nothing couples the robots (no
+shared step, no norm over robots), so a robot's trajectory does not depend on
+the others in its batch, and it equals its single run to rounding (NumPy's
+``**`` and ``hypot`` differ from Python's in the last bit now and then).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .ode import _A, _C, _D, _E
+
+__all__ = ["BatchDopri"]
+
+
+def _rms(a: np.ndarray) -> np.ndarray:
+    """sqrt(Σ_j a_j² / n) per row (the single run's norm), (N,)."""
+    n = a.shape[1]
+    acc = a[:, 0] * a[:, 0]
+    for j in range(1, n):
+        acc = acc + a[:, j] * a[:, j]
+    return np.sqrt(acc / n)
+
+
+@dataclass
+class BatchDopri:
+    """Integrator state of N systems ``y' = fun(t, y)``, y of shape (N, n).
+
+    ``fun(t, Y, live)`` gets t (N,), Y (N, n) and the mask of robots still
+    integrating, and returns ``(F, bad)``: F (N, n) and a (N,) mask of robots
+    whose evaluation failed (a controller fault: they stop at once, status
+    ``"fault"``, keeping the outputs reached so far).
+
+    Attributes
+    ----------
+    t_eval : ndarray, shape (m,)
+        Output times shared by all robots (increasing); outputs land in ``out``.
+    out : ndarray, shape (N, m, n)
+        States at the output times; ``k_out[i]`` of them are filled for robot i.
+    status : list of (str or None)
+        None while fine, else why robot i stopped (as the single run says it).
+    n_steps, n_rejected, n_evals : ndarray of int, shape (N,)
+    """
+
+    fun: Callable
+    n_robots: int
+    n_dim: int
+    rtol: float
+    atol: float
+    max_step: float
+    t_eval: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    stop: Callable | None = None  # stop(t (N,), Y, live) -> list of (index, reason)
+
+    def __post_init__(self) -> None:
+        N, n = self.n_robots, self.n_dim
+        self.out = np.full((N, len(self.t_eval), n), np.nan)
+        self.k_out = np.zeros(N, dtype=int)
+        self.status: list[str | None] = [None] * N
+        self.n_steps = np.zeros(N, dtype=int)
+        self.n_rejected = np.zeros(N, dtype=int)
+        self.n_evals = np.zeros(N, dtype=int)
+
+    def stopped(self) -> np.ndarray:
+        """(N,) mask of robots that stopped with a reason."""
+        return np.array([s is not None for s in self.status])
+
+    def _emit(self, mask, t, y, h=None, dense=None) -> None:
+        """Outputs of robots in ``mask``: at t_eval ≤ t + 1e-12 (dense between t − h and t)."""
+        te, m = self.t_eval, len(self.t_eval)
+        if m == 0:
+            return
+        while True:
+            k = np.minimum(self.k_out, m - 1)
+            pend = mask & (self.k_out < m) & (te[k] <= t + 1e-12)
+            if not pend.any():
+                return
+            idx = np.flatnonzero(pend)
+            kk = self.k_out[idx]
+            if dense is None:
+                self.out[idx, kk] = y[idx]
+            else:
+                yo, r2, r3, r4, r5, t_old = dense
+                th = ((te[kk] - t_old[idx]) / h[idx])[:, None]
+                th1 = 1.0 - th
+                self.out[idx, kk] = yo[idx] + th * (r2[idx] + th1 * (r3[idx] + th * (
+                    r4[idx] + th1 * r5[idx])))
+            self.k_out[idx] += 1
+
+    def integrate(self, t0: np.ndarray, tf: np.ndarray, y0: np.ndarray,
+                  live: np.ndarray) -> np.ndarray:
+        """Integrate robots in ``live`` from ``t0`` to ``tf`` (each (N,)); return Y (N, n).
+
+        Robots not in ``live`` keep ``y0``. Each call starts afresh (starting
+        step), as one call of the single-run integrator.
+        """
+        with np.errstate(all="ignore"):
+            return self._integrate(np.asarray(t0, dtype=float).copy(),
+                                   np.asarray(tf, dtype=float), np.array(y0, dtype=float),
+                                   np.array(live, dtype=bool))
+
+    def _fail(self, idx, reason) -> None:
+        for i in np.atleast_1d(idx).tolist():
+            if self.status[i] is None:
+                self.status[i] = reason if isinstance(reason, str) else reason(i)
+
+    def _integrate(self, t, tf, y, run):
+        rtol, atol, max_step = self.rtol, self.atol, self.max_step
+        fun = self.fun
+        self._emit(run, t, y)
+        f0, bad = fun(t, y, run)
+        self.n_evals[run] += 1
+        if bad.any():
+            self._fail(np.flatnonzero(bad & run), "fault")
+            run = run & ~bad
+        finite = np.all(np.isfinite(y), axis=1) & np.all(np.isfinite(f0), axis=1)
+        nf = run & ~finite
+        if nf.any():
+            self._fail(np.flatnonzero(nf), lambda i: "non-finite initial state or derivative "
+                       f"at t={t[i]:g} s")
+            run = run & finite
+        # starting step (Hairer et al. §II.4), per robot
+        sc = atol + np.abs(y) * rtol
+        d0 = _rms(y / sc)
+        d1 = _rms(f0 / sc)
+        h0 = np.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1)
+        f1, bad = fun(t + h0, y + h0[:, None] * f0, run)
+        self.n_evals[run] += 1
+        if bad.any():
+            self._fail(np.flatnonzero(bad & run), "fault")
+            run = run & ~bad
+        d2 = _rms((f1 - f0) / sc) / h0
+        dm = np.maximum(d1, d2)
+        h1 = np.where(dm <= 1e-15, np.maximum(1e-6, h0 * 1e-3),
+                      (0.01 / np.where(dm <= 1e-15, 1.0, dm)) ** (1 / 5))
+        h = np.minimum(np.minimum(np.minimum(100 * h0, h1), max_step), tf - t)
+
+        fac_min, fac_max, safety = 0.2, 10.0, 0.9
+        c2, c3, c4, c5 = _C[1:5]
+        (a21,), (a31, a32), (a41, a42, a43), (a51, a52, a53, a54), \
+            (a61, a62, a63, a64, a65), (b1, _, b3, b4, b5, b6) = _A[1:]
+        e1, _, e3, e4, e5, e6, e7 = _E
+        dd1, dd3, dd4, dd5, dd6, dd7 = _D
+        while True:
+            run = run & (t < tf - 1e-12 * np.maximum(1.0, np.abs(tf)))
+            if not run.any():
+                break
+            under = run & ~(h >= 1e-12 * np.maximum(1.0, np.abs(t)))
+            if under.any():
+                self._fail(np.flatnonzero(under), lambda i, t=t: "step size underflow "
+                           f"at t={t[i]:.4g} s")
+                run = run & ~under
+                if not run.any():
+                    break
+            h = np.where(run, np.minimum(h, tf - t), 0.0)
+            H = h[:, None]
+            k1 = f0
+            k2, b2 = fun(t + c2 * h, y + H * (a21 * k1), run)
+            k3, b3_ = fun(t + c3 * h, y + H * (a31 * k1 + a32 * k2), run)
+            k4, b4_ = fun(t + c4 * h, y + H * (a41 * k1 + a42 * k2 + a43 * k3), run)
+            k5, b5_ = fun(t + c5 * h, y + H * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4), run)
+            k6, b6_ = fun(t + h, y + H * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4
+                                          + a65 * k5), run)
+            y_new = y + H * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6)
+            k7, b7_ = fun(t + h, y_new, run)
+            self.n_evals[run] += 6
+            bad = run & (b2 | b3_ | b4_ | b5_ | b6_ | b7_)
+            if bad.any():
+                self._fail(np.flatnonzero(bad), "fault")
+                run = run & ~bad
+            err = _rms(H * (e1 * k1 + e3 * k3 + e4 * k4 + e5 * k5 + e6 * k6 + e7 * k7)
+                       / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new))))
+            fin = np.isfinite(err)
+            retry = run & ~fin
+            h = np.where(retry, h * 0.25, h)
+            self.n_rejected[retry] += 1
+            ok = run & fin & (err <= 1.0)
+            rej = run & fin & ~(err <= 1.0)
+            if ok.any():
+                t_new = t + h
+                r2 = y_new - y
+                r3 = H * k1 - r2
+                r4 = r2 - H * k7 - r3
+                r5 = H * (dd1 * k1 + dd3 * k3 + dd4 * k4 + dd5 * k5 + dd6 * k6 + dd7 * k7)
+                self._emit(ok, t_new, y_new, h, (y, r2, r3, r4, r5, t))
+                okc = ok[:, None]
+                y = np.where(okc, y_new, y)
+                f0 = np.where(okc, k7, f0)
+                t = np.where(ok, t_new, t)
+                self.n_steps[ok] += 1
+                with np.errstate(divide="ignore"):
+                    fac = np.where(err == 0, fac_max,
+                                   np.minimum(fac_max, np.maximum(fac_min, safety * err ** -0.2)))
+                h = np.where(ok, np.minimum(h * fac, max_step), h)
+                if self.stop is not None:
+                    for i, reason in self.stop(t, y, ok):
+                        self._fail(i, reason)
+                        run[i] = False
+            if rej.any():
+                self.n_rejected[rej] += 1
+                h = np.where(rej, h * np.maximum(fac_min, safety * err ** -0.2), h)
+        return y
