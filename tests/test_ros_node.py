@@ -158,10 +158,11 @@ def test_set_model_configuration_sets_positions_and_zeroes_velocities(ros, fresh
 
 
 @pytest.mark.parametrize(("model", "names", "positions", "says"), [
-    ("rrbot", ["joint3"], [0.1], "joint [joint3] does not exist"),
-    ("rrbot", ["joint1", "elbow"], [0.1, 0.2], "joint [elbow] does not exist"),
-    ("robot", ["joint1"], [0.1], "model [robot] does not exist"),
-    ("rrbot", ["joint1", "joint2"], [0.1], "2 joint_names but 1 joint_positions"),
+    # gazebo_ros_api_plugin.cpp setModelConfiguration: its own two failures
+    ("robot", ["joint1"], [0.1], "SetModelConfiguration: model does not exist"),
+    ("rrbot", ["joint1", "joint2"], [0.1],
+     "SetModelConfiguration: joint name and position list have different lengths"),
+    # not Gazebo's (it would set NaN and blow up): refused, nothing set
     ("rrbot", ["joint1"], [math.nan], "not a finite number"),
 ])
 def test_set_model_configuration_refuses_bad_requests(ros, fresh, model, names, positions,  # noqa: F811
@@ -172,6 +173,24 @@ def test_set_model_configuration_refuses_bad_requests(ros, fresh, model, names, 
     assert says in res.status_message and "\n" not in res.status_message
     after = ros.call("get_joint_properties", ros.gz.GetJointProperties, joint_name="joint1")
     assert after.position[0] != pytest.approx(0.1, abs=1e-6)  # nothing was applied
+
+
+def test_set_model_configuration_unknown_and_scoped_joints_as_gazebo(ros, fresh):  # noqa: F811
+    # Gazebo's JointController::SetJointPositions walks the model's joints and takes each one's
+    # position under its name or its scoped name; other names are skipped and the call
+    # succeeds (gazebo_ros_api_plugin.cpp answers "SetModelConfiguration: success")
+    ros.call("pause_physics")
+    try:
+        res = ros.call("set_model_configuration", ros.gz.SetModelConfiguration,
+                       model_name="rrbot", joint_names=["elbow", "rrbot::joint2", "joint1"],
+                       joint_positions=[9.0, -0.4, 0.25])
+        assert res.success and res.status_message == "SetModelConfiguration: success"
+        p1 = ros.call("get_joint_properties", ros.gz.GetJointProperties, joint_name="joint1")
+        p2 = ros.call("get_joint_properties", ros.gz.GetJointProperties, joint_name="joint2")
+        assert (p1.position[0], p2.position[0]) == (0.25, -0.4)
+        wait_until(lambda: "has no joint [elbow]" in ros.sim.stderr(), 10, "the warning")
+    finally:
+        ros.call("unpause_physics")
 
 
 def test_get_joint_properties_unknown_joint(ros, sim):  # noqa: F811

@@ -195,10 +195,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--progress", action="store_true",
                         help="print 'progress T' lines (sim time) on stdout")
     parser.add_argument("--quiet", action="store_true", help="only warnings and errors")
+    parser.add_argument("--controllers", default="effort", metavar="effort|position|velocity|NAMES",
+                        help="the ros_control controllers started (all of rrbot_control.yaml "
+                             "are loaded): 'effort' (default, as the course: joint_state_"
+                             "controller + joint{1,2}_effort_controller), 'position' "
+                             "(rrbot_control.launch: joint{1,2}_position_controller, PID gains of "
+                             "rrbot_control.yaml), 'velocity', or controller names with commas; "
+                             "switch later with /rrbot/controller_manager/switch_controller")
+    parser.add_argument("--world-rate", type=_nonneg, default=None, metavar="HZ",
+                        help="/gazebo/link_states and model_states rate, Hz of sim time "
+                             "(default: every physics step, as Gazebo; published only while "
+                             "someone subscribes; 0: off)")
     parser.add_argument("--print-env", action="store_true",
-                        help="print the shell lines that let any python3 import gazebo_msgs "
-                             "and reach this node (use: eval \"$(rrbot ros --print-env)\"), "
-                             "then exit")
+                        help="print the shell lines that let any python3 import gazebo_msgs and "
+                             "controller_manager_msgs, rosmsg/rossrv show them, and reach this "
+                             "node (use: eval \"$(rrbot ros --print-env)\"), then exit")
+    master = parser.add_argument_group(
+        "ROS master",
+        "rrbot ros uses the master answering at $ROS_MASTER_URI (default "
+        "http://127.0.0.1:11311). When none answers there (and the URI is on 127.0.0.1) it "
+        "starts one in its own process, bound to 127.0.0.1, which lives as long as rrbot ros "
+        "does. On a master where a simulator (node /gazebo) already runs, rrbot ros refuses to "
+        "start and names it: a second node of the same name would make the master shut the "
+        "first one down.")
+    del master
     parser.add_argument("--example-client", action="store_true",
                         help="print the path of a student-style rospy LQR script (runs with the "
                              "system python3) and exit")
@@ -219,8 +239,13 @@ def print_env(*, file=None) -> int:
     except MsgGenerationError as exc:
         print(f"rrbot ros: error: {exc}", file=sys.stderr)
         return 1
+    from .msgs import packages_root
+
     q = shlex.quote
     print(f'export PYTHONPATH={q(path)}"${{PYTHONPATH:+:$PYTHONPATH}}"', file=file)
+    # rosmsg/rossrv show find gazebo_msgs and controller_manager_msgs (package.xml) here
+    print(f'export ROS_PACKAGE_PATH={q(str(packages_root()))}'
+          '"${ROS_PACKAGE_PATH:+:$ROS_PACKAGE_PATH}"', file=file)
     print(f"export ROS_MASTER_URI={q(master_uri())}", file=file)
     if not os.environ.get("ROS_IP") and not os.environ.get("ROS_HOSTNAME"):
         print("export ROS_IP=127.0.0.1", file=file)
@@ -337,7 +362,9 @@ class SimNode:
                  command_timeout: float | None = None, paused: bool = False,
                  duration: float | None = None, record: str | Path | None = None,
                  trajectory: str | Path | None = None, progress: bool = False,
-                 lockstep: float | None = None, delay: float = 0.0) -> None:
+                 lockstep: float | None = None, delay: float = 0.0,
+                 controllers: tuple[str, ...] | None = None,
+                 world_rate: float | None = None) -> None:
         import rospy
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
@@ -346,7 +373,7 @@ class SimNode:
 
         from .msgs import import_gazebo_msgs
 
-        _, gz = import_gazebo_msgs()
+        self._gz_msg, gz = import_gazebo_msgs()
         self._rospy, self._gz = rospy, gz
         self._JointState, self._Clock, self._EmptyResponse = JointState, Clock, EmptyResponse
         self.robot = robot
@@ -426,10 +453,27 @@ class SimNode:
             rospy.Service(SERVICES["reset_simulation"], Empty, self._srv_reset_simulation),
             rospy.Service(SERVICES["reset_world"], Empty, self._srv_reset_world),
         ]
+        # ros_control as rrbot_control configured it (ros/ros_control.py); None: effort only,
+        # no controller manager (the node as it was before)
+        self._control = None
+        if controllers is not None:
+            from .ros_control import RosControl
+
+            self._control = RosControl(self, joints=JOINT_NAMES, namespace="/rrbot",
+                                       start=controllers, effort_topics=COMMAND_TOPICS)
+        # gazebo_ros_api_plugin's world topics and services (ros/world.py)
+        from .world import GazeboWorld
+
+        steps = (1 if world_rate is None else None if world_rate == 0
+                 else _check_grid(world_rate, self.dt, "--world-rate"))
+        self._world = GazeboWorld(robot, lock=self._lock, gz=(self._gz_msg, gz), steps=steps,
+                                  physics=self)
 
     # ----- wire input ---------------------------------------------------------------------
     def _on_command(self, msg, i: int) -> None:
         """An effort command for joint i: keep it (held) unless it is not a finite number."""
+        if self._control is not None and not self._control.effort_running(COMMAND_TOPICS[i]):
+            return  # its controller is stopped: warned once (ros/ros_control.py)
         v = msg.data
         if not math.isfinite(v):
             if not self._bad_burst[i]:
@@ -472,26 +516,33 @@ class SimNode:
         gz = self._gz
         R = gz.SetModelConfigurationResponse
         if req.model_name != MODEL_NAME:
-            return self._response(R, False, f"SetModelConfiguration: model [{req.model_name}] "
-                                            f"does not exist; the model is [{MODEL_NAME}]")
+            return self._response(R, False, "SetModelConfiguration: model does not exist "
+                                            f"([{req.model_name}]; the model is [{MODEL_NAME}])")
         names, pos = list(req.joint_names), list(req.joint_positions)
         if len(names) != len(pos):
-            return self._response(R, False, f"SetModelConfiguration: {len(names)} joint_names "
-                                            f"but {len(pos)} joint_positions; give one position "
-                                            "per joint")
-        unknown = [n for n in names if n not in JOINT_NAMES]
-        if unknown:
-            return self._response(R, False, f"SetModelConfiguration: joint [{unknown[0]}] does "
-                                            f"not exist in model [{MODEL_NAME}]; joints: "
-                                            f"{', '.join(JOINT_NAMES)}")
-        bad = [n for n, p in zip(names, pos, strict=True) if not math.isfinite(p)]
+            return self._response(R, False, "SetModelConfiguration: joint name and position "
+                                            f"list have different lengths ({len(names)} "
+                                            f"joint_names, {len(pos)} joint_positions)")
+        # Gazebo's JointController::SetJointPositions: each joint of the model takes the
+        # position given under its name or its scoped name (rrbot::joint1), the last one given
+        # winning; names of no joint are ignored (success, as Gazebo; warned here)
+        given = dict(zip(names, pos, strict=True))
+        found = {j: given[k] for j in JOINT_NAMES for k in (j, f"{MODEL_NAME}::{j}")
+                 if k in given}
+        bad = [j for j, p in found.items() if not math.isfinite(p)]
         if bad:
             return self._response(R, False, f"SetModelConfiguration: position of [{bad[0]}] is "
-                                            "not a finite number (rad)")
+                                            "not a finite number (rad); nothing was set")
+        unknown = [n for n in names if n not in JOINT_NAMES
+                   and n not in {f"{MODEL_NAME}::{j}" for j in JOINT_NAMES}]
+        if unknown:
+            self._rospy.logwarn(f"SetModelConfiguration: model [{MODEL_NAME}] has no joint "
+                                f"[{unknown[0]}] (joints: {', '.join(JOINT_NAMES)}); ignored, "
+                                "as Gazebo does")
         with self._lock:
             # joints not listed keep their position (Gazebo); velocities are zeroed
             current = dict(zip(JOINT_NAMES, self.robot.state[:2].tolist(), strict=True))
-            current.update(zip(names, (float(p) for p in pos), strict=True))
+            current.update((j, float(p)) for j, p in found.items())
             self.robot.set_configuration([current[j] for j in JOINT_NAMES])
         return self._response(R, True, "SetModelConfiguration: success")
 
@@ -554,6 +605,7 @@ class SimNode:
     def _srv_reset_simulation(self, req):
         with self._lock:
             self.robot.reset()
+            self._world.reset()
             self._k = 0
             self._rows.clear()
             self._warned_unstable = False
@@ -574,6 +626,25 @@ class SimNode:
         with self._lock:
             self.robot.set_configuration([0.0, 0.0])
         return self._EmptyResponse()
+
+    # ----- what the world services read and set -------------------------------------------
+    @property
+    def paused(self) -> bool:
+        """Whether physics is paused."""
+        return self._paused
+
+    def sim_time(self) -> float:
+        """Sim time, s."""
+        return float(self.robot.time)
+
+    def step_index(self) -> int:
+        """Physics steps since the last reset."""
+        return self._k
+
+    def set_rtf(self, rtf: float) -> None:
+        """A new real-time factor (``math.inf``: as fast as possible), paced from now."""
+        self.rtf = float(rtf)
+        self._anchor = True
 
     # ----- output -------------------------------------------------------------------------
     def _stamp(self):
@@ -677,17 +748,28 @@ class SimNode:
             self._await_answer(self._seq0 + k // n - 1)
         if k % self.clock_steps == 0:
             self._publish_clock()
-        if k % n == 0:
+        if k % n == 0 and (self._control is None or self._control.js_live):
             self._publish_joint_states()
             if self.progress and k % (n * 10) == 0:
                 print(f"progress {self.robot.time:.6f}", flush=True)
+        self._world.tick(k)  # link/model states (state after k steps)
         if lockstep and d < n and k >= d and (k - d) % n == 0:
             self._await_answer(self._seq0 + (k - d) // n)
         if self.duration is not None and self.robot.time >= self.duration - self.dt / 2:
             return False
         if self._bag is not None:
             self._drain_bag()
-        if self._apply_commands() or (k >= d and (k - d) % n == 0):
+        changed = self._apply_commands()
+        if self._control is not None and not self._control.fast:
+            # a position/velocity controller (or none) on some joint: ros_control's update
+            # on this step's state, its effort applied on this step (gazebo_ros_control)
+            u = self.robot.set_command(self._control.efforts(self.robot.state, self._cmd,
+                                                             self.dt))
+            self._u_applied = (float(u[0]), float(u[1]))
+            changed = True
+        if self._world.wrenching:
+            self._world.before_step(k)  # /gazebo/apply_body_wrench
+        if changed or (k >= d and (k - d) % n == 0):
             self._hold_u(k)
         self.robot.step(1)
         self._k += 1
@@ -799,6 +881,7 @@ def run(args: argparse.Namespace) -> int:
     die_with_parent()
     try:
         from ..params import from_urdf
+        from .instances import running_simulator
         from .master import MasterError, ensure_master, master_uri
         from .msgs import MsgGenerationError, import_gazebo_msgs
     except ImportError as exc:
@@ -819,6 +902,10 @@ def run(args: argparse.Namespace) -> int:
         if args.record and not str(args.record).endswith(".bag"):
             raise NodeError(f"--record {args.record!r}: the file name must end in .bag")
         import_gazebo_msgs()
+        from .ros_control import controller_params, resolve_controllers
+
+        known = sorted(controller_params().get("rrbot", {}))
+        controllers = resolve_controllers(getattr(args, "controllers", "effort"), known)
         robot = _make_robot(args, urdf, varied)
     except (NodeError, MsgGenerationError, ValueError) as exc:
         print(f"rrbot ros: error: {exc}", file=sys.stderr)
@@ -830,6 +917,13 @@ def run(args: argparse.Namespace) -> int:
         own = ensure_master(os.environ["ROS_MASTER_URI"])
     except MasterError as exc:
         print(f"rrbot ros: error: {exc}", file=sys.stderr)
+        return 2
+    first = None if own else running_simulator(os.environ["ROS_MASTER_URI"], "/gazebo")
+    if first is not None:
+        print(f"rrbot ros: error: a simulator already runs on {os.environ['ROS_MASTER_URI']}: "
+              f"{first}; a second node /gazebo would make the master shut it down; stop it "
+              "first or use another master (ROS_MASTER_URI=http://127.0.0.1:PORT)",
+              file=sys.stderr)
         return 2
     import rospy
 
@@ -854,7 +948,8 @@ def run(args: argparse.Namespace) -> int:
                        rtf=args.rtf, rate_hz=args.rate, command_timeout=args.command_timeout,
                        paused=args.paused, duration=args.duration, record=args.record,
                        trajectory=args.trajectory, progress=args.progress,
-                       lockstep=args.lockstep, delay=delay)
+                       lockstep=args.lockstep, delay=delay, controllers=controllers,
+                       world_rate=getattr(args, "world_rate", None))
         if not args.quiet:
             print(f"rrbot ros: serving model [{MODEL_NAME}] on {os.environ['ROS_MASTER_URI']}"
                   f"{' (own master)' if own else ''}: RTF {args.rtf:g}, joint_states "
