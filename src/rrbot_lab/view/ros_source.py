@@ -137,7 +137,7 @@ class RosApp:
         try:
             reply = self.call(action, body)
         except (OptionError, BackendError) as exc:
-            return 400, {"error": f"rrbot: error: {exc}"}
+            return 200, {"ok": False, "error": f"rrbot: error: {exc}"}
         self.hub.publish("ros", {"action": action, **reply})
         return 200, {"ok": True, "action": action, **reply}
 

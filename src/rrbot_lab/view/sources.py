@@ -82,7 +82,11 @@ class RunApp:
             return list(self._runs)
 
     def post(self, path: str, body: dict) -> tuple[int, dict]:
-        """``tune``: re-design and re-run (``{experiment, backend, options: {name: text}}``)."""
+        """``tune``: re-design and re-run (``{experiment, backend, options: {name: text}}``).
+
+        A bad entry answers 200 with ``{"ok": false, "error": "rrbot: error: …"}``: the
+        request worked, the input did not (and the browser logs no failed request).
+        """
         if path != "tune":
             return 404, {"error": f"rrbot: error: no action {path!r} here"}
         exp_id = str(body.get("experiment") or self.experiment or "")
@@ -92,10 +96,11 @@ class RunApp:
         try:
             job = self.prepare(exp_id, backend, texts)
         except RRBotError as exc:
-            return 400, {"error": error_line(exc)}
+            return 200, {"ok": False, "error": error_line(exc)}  # the input's fault, not HTTP's
         if not self.start(job):
-            return 409, {"error": "rrbot: error: a run is in progress; wait for it to finish"}
-        return 202, {"ok": True, "experiment": exp_id, "backend": backend}
+            return 200, {"ok": False,
+                         "error": "rrbot: error: a run is in progress; wait for it to finish"}
+        return 200, {"ok": True, "experiment": exp_id, "backend": backend}
 
     # ----- running ------------------------------------------------------------------------
     def prepare(self, exp_id: str, backend: str, texts: dict[str, str]) -> dict:

@@ -78,7 +78,7 @@ export class RobotView {
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0xdfe6ea);
     this.camera = new THREE.PerspectiveCamera(40, 1, 0.05, 100);
-    this.camera.position.set(0.4, 2.3, 7.0);
+    this.camera.position.set(0.3, 2.2, 5.2);
     this.controls = new OrbitControls(this.camera, this.renderer.domElement);
     this.controls.target.set(0, 2.1, 0);
     this.controls.update();

@@ -111,7 +111,7 @@ function tick(now) {
   const run = currentRun();
   if (run && state.playing) {
     state.playT = state.tAt0 + (now - state.wallT0) / 1000 * state.speed;
-    if (state.playT >= runEnd(run)) { state.playT = runEnd(run); state.playing = false; $("play").textContent = "▶"; }
+    if (state.playT >= runEnd(run)) { state.playT = runEnd(run); state.playing = false; $("play").textContent = "play"; }
     state.dirty = true;
   }
 }
@@ -254,7 +254,7 @@ function buildTuning(session) {
     const options = {};
     for (const inp of $("tune-options").querySelectorAll("input")) if (inp.value.trim()) options[inp.name] = inp.value;
     const r = await api("/api/tune", { experiment: sel.value, backend: bsel.value, options });
-    if (r.status >= 400) { $("tune-error").textContent = r.body.error; hooks.error = r.body.error; }
+    if (r.body.error) { $("tune-error").textContent = r.body.error; hooks.error = r.body.error; }
   });
 }
 
@@ -263,7 +263,7 @@ function buildRos() {
   const call = async (action, body = {}) => {
     $("ros-error").textContent = "";
     const r = await api(`/api/ros/${action}`, body);
-    if (r.status >= 400) { $("ros-error").textContent = r.body.error; hooks.error = r.body.error; }
+    if (r.body.error) { $("ros-error").textContent = r.body.error; hooks.error = r.body.error; }
     else $("ros-state").textContent = `${r.body.service} called`;
   };
   $("ros-pause").addEventListener("click", () => call("pause"));
@@ -280,15 +280,15 @@ function buildTransport() {
   $("play").addEventListener("click", () => {
     const run = currentRun();
     if (!run) return;
-    if (state.playing) { state.playing = false; $("play").textContent = "▶"; }
+    if (state.playing) { state.playing = false; $("play").textContent = "play"; }
     else {
       if (state.playT >= runEnd(run)) state.playT = 0;
       state.tAt0 = state.playT; state.wallT0 = performance.now(); state.playing = true;
-      $("play").textContent = "⏸";
+      $("play").textContent = "pause";
     }
     state.dirty = true;
   });
-  $("restart").addEventListener("click", () => { selectRun(state.current); $("play").textContent = "⏸"; });
+  $("restart").addEventListener("click", () => { selectRun(state.current); $("play").textContent = "pause"; });
   $("scrub").addEventListener("input", () => {
     const run = currentRun();
     if (!run) return;
