@@ -5,6 +5,14 @@
 process (rosmaster's own ``ROSMasterHandler``, exactly what ``roscore``
 runs), bound to 127.0.0.1. That master lives as long as the node, as with
 ``roslaunch`` starting a roscore for Gazebo.
+
+``roscore`` is the master *and* the ``rosout`` node (roslaunch's
+``roscore.xml``), which subscribes to every node's ``/rosout`` and republishes
+it on ``/rosout_agg`` (what ``rqt_console`` and ``rostopic echo /rosout_agg``
+read, and what it writes to ``$ROS_HOME/log/rosout.log``). So with its own
+master, :func:`ensure_master` also starts Debian's ``rosout`` executable
+(package ``rosout``) as a child that dies with this process, unless a
+``/rosout`` node is already registered.
 """
 
 from __future__ import annotations
@@ -12,6 +20,8 @@ from __future__ import annotations
 import contextlib
 import os
 import socket
+import subprocess
+import sys
 import time
 import uuid
 import xmlrpc.client
@@ -27,6 +37,7 @@ __all__ = [
     "loopback_env",
     "master_online",
     "master_uri",
+    "start_rosout",
 ]
 
 DEFAULT_MASTER_URI = "http://127.0.0.1:11311"
@@ -86,12 +97,45 @@ class OwnMaster:
 
     uri: str
     _node: object
+    rosout: subprocess.Popen | None = None  # the rosout node started with it
 
     def stop(self) -> None:
-        """Shut the master's XML-RPC server down."""
+        """Stop rosout, then shut the master's XML-RPC server down."""
+        from .procs import stop_process
+
+        proc, self.rosout = self.rosout, None
+        stop_process(proc, grace=2.0)
         node, self._node = self._node, None
         if node is not None:
             node.shutdown("rrbot ros exiting")
+
+
+def start_rosout(uri: str) -> subprocess.Popen | None:
+    """Start the ``rosout`` node on the master at ``uri`` (unless ``/rosout`` is registered).
+
+    Returns
+    -------
+    subprocess.Popen or None
+        The process, or None when one runs already or (after one line on
+        stderr) when Debian's ``rosout`` package is not installed.
+    """
+    import rosgraph
+
+    from .procs import ros_executable, spawn_with_parent
+
+    try:
+        rosgraph.Master("/rrbot_probe", master_uri=uri).lookupNode("/rosout")
+        return None  # someone runs it (a roscore)
+    except Exception:  # rosgraph.MasterError: not registered
+        pass
+    exe = ros_executable("rosout", "rosout")
+    if exe is None:
+        print("rrbot ros: note: no /rosout_agg: the rosout node is not installed (Debian "
+              "package rosout; scripts/install-system-deps.sh)", file=sys.stderr, flush=True)
+        return None
+    env = loopback_env(uri=uri)
+    # roscore.xml: <node pkg="rosout" type="rosout" name="rosout" respawn="true"/>
+    return spawn_with_parent([exe, "__name:=rosout"], env=env, stdout=subprocess.DEVNULL)
 
 
 def _parse(uri: str) -> tuple[str, int]:
@@ -102,7 +146,8 @@ def _parse(uri: str) -> tuple[str, int]:
     return p.hostname, p.port or 11311
 
 
-def ensure_master(uri: str | None = None, *, timeout: float = 5.0) -> OwnMaster | None:
+def ensure_master(uri: str | None = None, *, timeout: float = 5.0,
+                  rosout: bool = True) -> OwnMaster | None:
     """Use the master answering at ``uri``, or start one in this process on 127.0.0.1.
 
     Parameters
@@ -111,11 +156,15 @@ def ensure_master(uri: str | None = None, *, timeout: float = 5.0) -> OwnMaster 
         Master URI (default :func:`master_uri`).
     timeout : float
         Seconds to wait for a started master to answer.
+    rosout : bool
+        With a master started here, also start the ``rosout`` node, as
+        ``roscore`` does (default True).
 
     Returns
     -------
     OwnMaster or None
-        The master started here, or None when one was already running.
+        The master started here (with its rosout), or None when one was
+        already running.
 
     Raises
     ------
@@ -158,4 +207,6 @@ def ensure_master(uri: str | None = None, *, timeout: float = 5.0) -> OwnMaster 
     if not master_online(own.uri):
         own.stop()
         raise MasterError(f"a ROS master started on 127.0.0.1:{port} does not answer")
+    if rosout:
+        own.rosout = start_rosout(own.uri)
     return own

@@ -222,6 +222,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--example-client", action="store_true",
                         help="print the path of a student-style rospy LQR script (runs with the "
                              "system python3) and exit")
+    from .sensors import add_sensor_arguments
+
+    add_sensor_arguments(parser)  # --no-camera, --no-laser, --no-tf (ros/sensors.py)
 
 
 def print_env(*, file=None) -> int:
@@ -421,6 +424,7 @@ class SimNode:
         # sample number _seq0 + n was published at step n * js_steps since the last reset
         self._pending: collections.deque = collections.deque()
         self._seq0 = 1
+        self.sensors = None  # tf, camera, laser (ros/sensors.py SensorSuite), set by run()
 
         self._bag = None
         if record:
@@ -439,20 +443,6 @@ class SimNode:
         self._subs = [rospy.Subscriber(topic, Float64, self._on_command, callback_args=i,
                                        queue_size=10, tcp_nodelay=True)
                       for i, topic in enumerate(COMMAND_TOPICS)]
-        self._srvs = [
-            rospy.Service(SERVICES["set_model_configuration"], gz.SetModelConfiguration,
-                          self._srv_set_configuration),
-            rospy.Service(SERVICES["apply_joint_effort"], gz.ApplyJointEffort,
-                          self._srv_apply_effort),
-            rospy.Service(SERVICES["clear_joint_forces"], gz.JointRequest,
-                          self._srv_clear_forces),
-            rospy.Service(SERVICES["get_joint_properties"], gz.GetJointProperties,
-                          self._srv_joint_properties),
-            rospy.Service(SERVICES["pause_physics"], Empty, self._srv_pause),
-            rospy.Service(SERVICES["unpause_physics"], Empty, self._srv_unpause),
-            rospy.Service(SERVICES["reset_simulation"], Empty, self._srv_reset_simulation),
-            rospy.Service(SERVICES["reset_world"], Empty, self._srv_reset_world),
-        ]
         # ros_control as rrbot_control configured it (ros/ros_control.py); None: effort only,
         # no controller manager (the node as it was before)
         self._control = None
@@ -468,6 +458,20 @@ class SimNode:
                  else _check_grid(world_rate, self.dt, "--world-rate"))
         self._world = GazeboWorld(robot, lock=self._lock, gz=(self._gz_msg, gz), steps=steps,
                                   physics=self)
+        self._srvs = [
+            rospy.Service(SERVICES["set_model_configuration"], gz.SetModelConfiguration,
+                          self._srv_set_configuration),
+            rospy.Service(SERVICES["apply_joint_effort"], gz.ApplyJointEffort,
+                          self._srv_apply_effort),
+            rospy.Service(SERVICES["clear_joint_forces"], gz.JointRequest,
+                          self._srv_clear_forces),
+            rospy.Service(SERVICES["get_joint_properties"], gz.GetJointProperties,
+                          self._srv_joint_properties),
+            rospy.Service(SERVICES["pause_physics"], Empty, self._srv_pause),
+            rospy.Service(SERVICES["unpause_physics"], Empty, self._srv_unpause),
+            rospy.Service(SERVICES["reset_simulation"], Empty, self._srv_reset_simulation),
+            rospy.Service(SERVICES["reset_world"], Empty, self._srv_reset_world),
+        ]
 
     # ----- wire input ---------------------------------------------------------------------
     def _on_command(self, msg, i: int) -> None:
@@ -771,6 +775,8 @@ class SimNode:
             self._world.before_step(k)  # /gazebo/apply_body_wrench
         if changed or (k >= d and (k - d) % n == 0):
             self._hold_u(k)
+        if self.sensors is not None:
+            self.sensors.step()  # camera and laser at their sim-time rates
         self.robot.step(1)
         self._k += 1
         self._steps_run += 1
@@ -833,6 +839,9 @@ class SimNode:
             self._drain_bag()
             self._bag.close()
             self._bag = None
+        if self.sensors is not None:
+            self.sensors.close()
+            self.sensors = None
 
 
 def _summary(values) -> dict[str, float | None]:
@@ -950,6 +959,9 @@ def run(args: argparse.Namespace) -> int:
                        trajectory=args.trajectory, progress=args.progress,
                        lockstep=args.lockstep, delay=delay, controllers=controllers,
                        world_rate=getattr(args, "world_rate", None))
+        from .sensors import SensorSuite, sensor_options
+
+        node.sensors = SensorSuite(robot, options=sensor_options(args))
         if not args.quiet:
             print(f"rrbot ros: serving model [{MODEL_NAME}] on {os.environ['ROS_MASTER_URI']}"
                   f"{' (own master)' if own else ''}: RTF {args.rtf:g}, joint_states "

@@ -1,0 +1,188 @@
+"""The rest of the robot behind ``rrbot ros``: tf, the camera and the laser, each switchable.
+
+=================================  ==============================================  =========
+topic                              from                                            off with
+=================================  ==============================================  =========
+``/tf``, ``/tf_static``            Debian's robot_state_publisher (:mod:`.tf`)     --no-tf
+``/rrbot/camera1/image_raw``,      MuJoCo offscreen rendering, 800×800 rgb8 at     --no-camera
+``/rrbot/camera1/camera_info``     30 Hz of sim time (:mod:`.camera`)
+``/rrbot/laser/scan``              MuJoCo ray casts, 720 rays at 40 Hz             --no-laser
+                                   (:mod:`.laser`)
+=================================  ==============================================  =========
+
+Every number comes from the shipped ``rrbot.gazebo`` (:mod:`.sensor_specs`)
+and the URDF (the sensors' links); the world they see is rrbot.world's
+(:mod:`.sensor_scene`). The camera and laser render only while someone
+subscribes, as the gazebo_ros plugins do, so an unwatched sensor costs
+nothing; ``--no-…`` also removes the topics (and, for tf, the process).
+
+When
+----
+A sensor measures at the physics steps where sim time first reaches n /
+``update_rate`` (n = 1, 2, …): the laser every 25 ms; the camera at 34, 67,
+100, … ms, 30 per simulated second on average, the rate Gazebo's
+``Sensor::NeedsUpdate`` delay compensation keeps. The stamp is that step's
+sim time (the state the joint_states of the same step shows). After
+``reset_simulation`` the schedule restarts with sim time, as Gazebo's
+``ResetLastUpdateTime`` does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["SensorOptions", "SensorSuite", "add_sensor_arguments", "sensor_options"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorOptions:
+    """Which of the robot's sensors ``rrbot ros`` serves."""
+
+    camera: bool = True  # /rrbot/camera1/*
+    laser: bool = True  # /rrbot/laser/scan
+    tf: bool = True  # robot_state_publisher → /tf, /tf_static
+    seed: int | None = None  # noise seed of camera and laser (None: fresh)
+    quiet: bool = False  # only warnings and errors
+    gazebo: str | None = None  # the rrbot.gazebo to read (None: the shipped copy)
+
+
+def add_sensor_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--no-camera``, ``--no-laser``, ``--no-tf`` to ``rrbot ros``'s parser."""
+    parser.add_argument("--no-camera", action="store_true",
+                        help="no /rrbot/camera1/image_raw + camera_info (MuJoCo rendering, "
+                             "800x800 at 30 Hz while subscribed)")
+    parser.add_argument("--no-laser", action="store_true",
+                        help="no /rrbot/laser/scan (720 ray casts at 40 Hz while subscribed)")
+    parser.add_argument("--no-tf", action="store_true",
+                        help="no /tf, /tf_static (do not start robot_state_publisher)")
+
+
+def sensor_options(args: argparse.Namespace) -> SensorOptions:
+    """The :class:`SensorOptions` of parsed ``rrbot ros`` arguments."""
+    return SensorOptions(camera=not getattr(args, "no_camera", False),
+                         laser=not getattr(args, "no_laser", False),
+                         tf=not getattr(args, "no_tf", False), seed=getattr(args, "seed", None),
+                         quiet=bool(getattr(args, "quiet", False)))
+
+
+class _Schedule:
+    """Measurement n at the first step with sim time ≥ n / rate (drift-free; see module doc)."""
+
+    def __init__(self, rate: float, dt: float) -> None:
+        self.period = 1.0 / rate if rate > 0 else dt  # update_rate 0: every step (Gazebo)
+        self.eps = dt * 1e-6
+        self.next = self.period
+        self.last = 0.0
+
+    def due(self, t: float) -> bool:
+        if t < self.last - self.eps:  # reset_simulation: start again from this time
+            self.next = (math.floor(t / self.period + 1e-9) + 1) * self.period
+        self.last = t
+        if t + self.eps < self.next:
+            return False
+        self.next = (math.floor(t / self.period + 1e-9) + 1) * self.period
+        return True
+
+
+class SensorSuite:
+    """tf, camera and laser of one simulator; :meth:`step` at every physics step.
+
+    Parameters
+    ----------
+    robot : PhysicsRobot
+        The simulated robot (its ``time``, ``state``, ``urdf``, ``params``, ``timestep``).
+    options : SensorOptions
+        Which sensors; the noise seed.
+
+    Notes
+    -----
+    Construct after ``rospy.init_node`` and after ``/robot_description`` and
+    ``/use_sim_time`` are set, from the main thread (the child processes die
+    with the thread that started them).
+    """
+
+    def __init__(self, robot, *, options: SensorOptions) -> None:
+        import rospy
+
+        from ..errors import ParamsError
+        from .sensor_specs import camera_spec, laser_spec
+
+        self.robot, self.options = robot, options
+        self._rospy = rospy
+        self.tf_proc = None
+        self.camera = None
+        self.laser = None
+        self._pub_scan = None
+        self._work: Path | None = None
+        dt = float(getattr(robot, "timestep", 0.001))
+        notes = []
+        cam = las = None
+        try:
+            cam = camera_spec(options.gazebo) if options.camera else None
+            las = laser_spec(options.gazebo) if options.laser else None
+            if cam is not None or las is not None:
+                from .sensor_scene import SensorScene
+
+                scene = SensorScene(getattr(robot, "urdf", None),
+                                    params=getattr(robot, "params", None), camera=cam,
+                                    laser=las)
+        except ParamsError as exc:
+            print(f"rrbot ros: note: camera and laser off: {exc}", file=sys.stderr, flush=True)
+            cam = las = None
+        if las is not None:
+            from sensor_msgs.msg import LaserScan
+
+            from .laser import LaserScanner
+
+            self.laser = LaserScanner(scene, las, seed=options.seed)
+            self._laser_when = _Schedule(las.update_rate, dt)
+            self._pub_scan = rospy.Publisher(las.topic, LaserScan, queue_size=1)
+            notes.append(f"laser {las.topic} ({las.count} rays, {las.update_rate:g} Hz)")
+        if cam is not None:
+            from .camera import CameraProcess
+
+            self._work = Path(tempfile.mkdtemp(prefix="rrbot-camera-"))
+            self.camera = CameraProcess(scene.to_xml(), gazebo=options.gazebo,
+                                        seed=options.seed, work=self._work)
+            self._camera_when = _Schedule(cam.update_rate, dt)
+            notes.append(f"camera {cam.image_topic} ({cam.width}x{cam.height}, "
+                         f"{cam.update_rate:g} Hz)")
+        if options.tf:
+            from .tf import start_robot_state_publisher
+
+            self.tf_proc = start_robot_state_publisher(quiet=options.quiet)
+            if self.tf_proc is not None:
+                notes.append("/tf via robot_state_publisher")
+        if notes:
+            rospy.loginfo("rrbot ros sensors: " + "; ".join(notes))
+
+    def step(self) -> None:
+        """Measure what is due at the robot's current sim time (cheap when nothing is)."""
+        t = self.robot.time
+        if self.laser is not None and self._laser_when.due(t):
+            if self._pub_scan.get_num_connections() > 0:
+                self._pub_scan.publish(self.laser.message(self.robot.state[:2], t))
+        if self.camera is not None and self._camera_when.due(t):
+            self.camera.feed(t, self.robot.state[:2])
+
+    def close(self) -> None:
+        """Stop the camera process and robot_state_publisher (idempotent)."""
+        from .procs import stop_process
+
+        if self.camera is not None:
+            self.camera.close()
+            self.camera = None
+        proc, self.tf_proc = self.tf_proc, None
+        stop_process(proc, grace=2.0)
+        if self._pub_scan is not None:
+            self._pub_scan.unregister()
+            self._pub_scan = None
+        if self._work is not None:
+            shutil.rmtree(self._work, ignore_errors=True)
+            self._work = None
