@@ -117,7 +117,7 @@ def parse_matrix(text: str, *, shape: tuple[int, int], what: str = "matrix") -> 
 
     Examples
     --------
-    >>> parse_matrix("[25.45 7.67 6.46 2.12; 6.45 5.65 1.92 0.82]", shape=(2, 4))[1, 0]
+    >>> float(parse_matrix("[25.45 7.67 6.46 2.12; 6.45 5.65 1.92 0.82]", shape=(2, 4))[1, 0])
     6.45
     >>> parse_matrix("1,2,3,4", shape=(2, 2)).tolist()
     [[1.0, 2.0], [3.0, 4.0]]

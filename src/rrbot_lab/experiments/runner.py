@@ -20,6 +20,7 @@ from ..sim.core import Budget
 from ..sim.result import SimResult
 from ..sim.timing import Timing
 from ..sim.variation import RobotCase
+from . import designs
 from .base import Check, Experiment, resolve
 from .registry import get
 
@@ -209,7 +210,7 @@ def run_experiment(
         design = {"controller": controller, "class": type(ctrl).__name__,
                   "options": _json(options)}
     else:
-        ctrl, design = exp.build(design_params, options)
+        ctrl, design = designs.design(exp, design_params, options)  # remembered if equal
     if timing.is_sampled and ctrl.needs_acceleration and \
             type(ctrl).advance is Controller.advance:
         raise ControllerError(f"{type(ctrl).__name__} sets needs_acceleration, but sampled "

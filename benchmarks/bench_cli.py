@@ -1,0 +1,150 @@
+"""Benchmark of the edit-run loop (issue 15, items 1, 2 and 5): start-up, one run, warm reruns.
+
+Whole processes, as a user starts them, each timed as the median of ``--repeat`` runs
+taken round-robin (so a busy moment on the machine hits every command alike):
+
+* baselines: ``python -c pass`` (the interpreter) and ``python -c "import numpy"``;
+* ``rrbot --help``, ``rrbot list``, ``rrbot run a2-lqr --help`` (target < 0.2 s);
+* ``rrbot run a2-lqr --json --no-figures`` (target: near the interpreter + NumPy) and
+  ``rrbot run a2-lqr --json`` (with its three figures);
+* the peer, ``benchmarks/peer_a2_lqr.py``: the same design and 15 s simulation a student
+  writes with python-control and SciPy, three figures (target: rrbot at least 2x faster).
+
+Then in one process (item 5, the warm mode of :mod:`rrbot_lab.session`): the first and
+the second run of each chosen experiment, and its pure simulation time (the backend's
+``simulate`` alone, the controller already built); target: second run < 50 ms + simulation.
+
+Children run without ``PYTHONDONTWRITEBYTECODE`` (a user's Python keeps its bytecode cache);
+one untimed run of every command comes first (caches warm: bytecode, generated model).
+Usage: ``python benchmarks/bench_cli.py [--repeat 7] [--warm a2-lqr,a4-fl]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+PEER = Path(__file__).with_name("peer_a2_lqr.py")
+
+
+def _rrbot() -> list[str]:
+    """The ``rrbot`` console script next to this Python, else ``python -m rrbot_lab.cli``."""
+    exe = shutil.which("rrbot", path=str(Path(sys.executable).parent))
+    return [exe] if exe else [sys.executable, "-m", "rrbot_lab.cli"]
+
+
+def _commands(out: Path) -> dict[str, list[str]]:
+    rr, py = _rrbot(), sys.executable
+    return {
+        "python -c pass": [py, "-c", "pass"],
+        "python -c 'import numpy'": [py, "-c", "import numpy"],
+        "rrbot --help": [*rr, "--help"],
+        "rrbot list": [*rr, "list"],
+        "rrbot run a2-lqr --help": [*rr, "run", "a2-lqr", "--help"],
+        "rrbot run a2-lqr --json --no-figures": [*rr, "run", "a2-lqr", "--json", "--no-figures",
+                                                 "--quiet", "--out", str(out / "nofig")],
+        "rrbot run a2-lqr --json": [*rr, "run", "a2-lqr", "--json", "--quiet", "--out",
+                                    str(out / "fig")],
+        "peer (python-control + SciPy)": [py, str(PEER), str(out / "peer")],
+    }
+
+
+def _time(cmd: list[str], env: dict) -> float:
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                       text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise SystemExit(f"bench_cli: {' '.join(cmd)} failed ({p.returncode}): "
+                         f"{p.stderr.strip().splitlines()[-1:]}")
+    return wall
+
+
+def processes(repeat: int) -> dict[str, float]:
+    """Median wall time (s) of each command as a whole process."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env.setdefault("MPLBACKEND", "Agg")
+    with tempfile.TemporaryDirectory() as tmp:
+        cmds = _commands(Path(tmp))
+        for cmd in cmds.values():  # untimed: bytecode and generated-model caches written
+            _time(cmd, env)
+        times: dict[str, list[float]] = {k: [] for k in cmds}
+        for _ in range(repeat):
+            for name, cmd in cmds.items():
+                times[name].append(_time(cmd, env))
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+_WARM = r"""
+import json, sys, time
+t0 = time.perf_counter()
+from rrbot_lab.session import Session
+import rrbot_lab.experiments.runner as runner
+sim_time = {}
+real = runner.simulate
+def timed(*a, **k):
+    t = time.perf_counter(); r = real(*a, **k); sim_time["s"] = time.perf_counter() - t
+    return r
+runner.simulate = timed
+lab = Session()
+out = {"import_s": time.perf_counter() - t0}
+for exp in sys.argv[1].split(","):
+    runs = []
+    for _ in range(4):
+        t = time.perf_counter(); lab.run(exp); runs.append((time.perf_counter() - t, sim_time["s"]))
+    out[exp] = runs
+print(json.dumps(out))
+"""
+
+
+def warm(experiments: str) -> dict:
+    """First and later runs in one fresh process: (wall s, of which simulation s) per run."""
+    import json
+
+    p = subprocess.run([sys.executable, "-c", _WARM, experiments], capture_output=True,
+                       text=True, check=True)
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=7, help="timed runs per command (median)")
+    ap.add_argument("--warm", default="a2-lqr,a3-observer,a6-adaptive",
+                    help="experiments for the warm in-process runs")
+    args = ap.parse_args()
+
+    t = processes(args.repeat)
+    base, numpy = t["python -c pass"], t["python -c 'import numpy'"]
+    print(f"whole processes, median of {args.repeat} (s; x = multiple of `python -c pass`):")
+    for name, s in t.items():
+        print(f"  {name:<40} {s:6.3f} s  {s / base:6.1f} x")
+    for name in ("rrbot --help", "rrbot list", "rrbot run a2-lqr --help"):
+        print(f"  {name:<40} target < 0.2 s: {'met' if t[name] < 0.2 else 'MISSED'}")
+    nofig = t["rrbot run a2-lqr --json --no-figures"]
+    print(f"  --no-figures run above the interpreter + NumPy: {nofig - numpy:.3f} s")
+    peer, ours = t["peer (python-control + SciPy)"], t["rrbot run a2-lqr --json"]
+    print(f"  peer / rrbot run a2-lqr --json = {peer / ours:.2f}   target >= 2: "
+          f"{'met' if peer / ours >= 2 else 'MISSED'}")
+
+    w = warm(args.warm)
+    imp = w.pop("import_s")
+    print(f"\nwarm mode (rrbot_lab.session.Session, one process; import {imp:.3f} s):")
+    for exp, runs in w.items():
+        (f_wall, f_sim), later = runs[0], runs[1:]
+        s_wall = statistics.median(r[0] for r in later)
+        s_sim = statistics.median(r[1] for r in later)
+        over = s_wall - s_sim
+        print(f"  {exp:<12} first {f_wall:6.3f} s (simulation {f_sim:.3f})  later runs "
+              f"{s_wall:6.3f} s = simulation {s_sim:.3f} + {over * 1e3:5.1f} ms   "
+              f"target < 50 ms: {'met' if over < 0.05 else 'MISSED'}")
+
+
+if __name__ == "__main__":
+    main()
