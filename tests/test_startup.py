@@ -50,6 +50,7 @@ def _cli(*argv: str) -> dict:
     (("run", "a2-lqr", "--help"), ("--no-figures", "--Q", "--observer-poles", "--Gamma")),
     (("grade", "--help"), ("--robots", "--scheduler")),
     (("ros", "--help"), ("usage: rrbot ros",)),
+    (("view", "--help"), ("usage: rrbot view",)),
 ])
 def test_help_and_list_load_nothing_heavy(argv, shows):
     r = _cli(*argv)
