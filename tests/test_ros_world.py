@@ -16,17 +16,16 @@ import os
 import shutil
 import subprocess
 import time
-import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
 
 from ros_support import SYSTEM_PYTHON, require_ros, ros, wait_until  # noqa: F401  (ros: fixture)
+from urdf_fk import GRAVITY, Y, com, fk
 
 pytestmark = [pytest.mark.ros, pytest.mark.filterwarnings("ignore::DeprecationWarning:rospy")]
 
 LINKS = ["ground_plane::link", "rrbot::link1", "rrbot::link2", "rrbot::link3"]
-Y = np.array([0.0, 1.0, 0.0])
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -48,33 +47,6 @@ def gzmsg(ros):  # noqa: F811
     return msgs.import_gazebo_msgs()[0]
 
 
-# ----- the URDF, independently of MuJoCo ----------------------------------------------------
-def _urdf():
-    from rrbot_lab.params import urdf_path
-
-    return ET.parse(urdf_path()).getroot()
-
-
-def _origin(joint) -> np.ndarray:
-    return np.array([float(v) for v in joint.find("origin").get("xyz").split()])
-
-
-def _ry(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def fk(q1: float, q2: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{link: (origin m, rotation)} in the world: the URDF's joint origins, then R_y(q)."""
-    root = _urdf()
-    j = {e.get("name"): e for e in root.findall("joint")}
-    for name in ("joint1", "joint2"):
-        assert j[name].find("axis").get("xyz").split() == ["0", "1", "0"]
-    p2, r2 = _origin(j["joint1"]), _ry(q1)
-    p3, r3 = p2 + r2 @ _origin(j["joint2"]), r2 @ _ry(q2)
-    return {"link1": (np.zeros(3), np.eye(3)), "link2": (p2, r2), "link3": (p3, r3)}
-
-
 def quat_y(a: float) -> np.ndarray:
     """(x, y, z, w) of a rotation by a about +y."""
     return np.array([0.0, math.sin(a / 2), 0.0, math.cos(a / 2)])
@@ -82,29 +54,6 @@ def quat_y(a: float) -> np.ndarray:
 
 def same_rotation(q: np.ndarray, want: np.ndarray, tol: float) -> bool:
     return min(np.abs(q - want).max(), np.abs(q + want).max()) <= tol
-
-
-def com(link: str) -> tuple[float, np.ndarray]:
-    """Mass (kg) and centre of mass (m, own frame) of ``link`` from the URDF inertial, with its
-    lumped fixed children (the 1e-5 kg camera and laser on link3, as Gazebo and MuJoCo)."""
-    root = _urdf()
-    links = {e.get("name"): e for e in root.findall("link")}
-
-    def inertial(name):
-        e = links[name].find("inertial")
-        return float(e.find("mass").get("value")), np.array(
-            [float(v) for v in e.find("origin").get("xyz").split()])
-
-    m, c = inertial(link)
-    total, moment = m, m * c
-    for j in root.findall("joint"):
-        if j.get("type") == "fixed" and j.find("parent").get("link") == link:
-            child = j.find("child").get("link")
-            if links[child].find("inertial") is not None:
-                mc, cc = inertial(child)
-                total += mc
-                moment = moment + mc * (_origin(j) + cc)
-    return total, moment / total
 
 
 def _pose(msg):
@@ -347,9 +296,8 @@ def test_apply_body_wrench_gives_the_statics_joint_torques(ros, sim):  # noqa: F
     p1, p2 = frames["link2"][0], frames["link3"][0]  # the joints' axes pass through these
     tau = np.array([Y @ np.cross(c3 - p1, F) + T[1], Y @ np.cross(c3 - p2, F)])
     assert abs(tau[0]) > 1 and abs(tau[1]) > 1  # a real load on both joints
-    grav = np.array([0.0, 0.0, -9.81])
-    tau_g = np.array([Y @ (np.cross(c2 - p1, m2 * grav) + np.cross(c3 - p1, m3 * grav)),
-                      Y @ np.cross(c3 - p2, m3 * grav)])
+    tau_g = np.array([Y @ (np.cross(c2 - p1, m2 * GRAVITY) + np.cross(c3 - p1, m3 * GRAVITY)),
+                      Y @ np.cross(c3 - p2, m3 * GRAVITY)])
     assert np.abs(tau_g).max() < 1e-5
     ros.call("pause_physics")
     try:
