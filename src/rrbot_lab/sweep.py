@@ -73,8 +73,9 @@ from .argtypes import whole
 from .errors import OptionError
 from .params import RobotParams
 
-__all__ = ["SPREAD_DEFAULTS", "SUMMARY_KEYS", "Spread", "add_arguments", "draw_cases",
-           "parse_spread", "perturbation", "run", "run_case", "summarize"]
+__all__ = ["SPREAD_DEFAULTS", "SUMMARY_KEYS", "Spread", "add_arguments", "batch_chunks",
+           "draw_cases", "parse_spread", "perturbation", "run", "run_case", "run_cases",
+           "summarize"]
 
 #: the sampling distribution's defaults (units in :class:`Spread`)
 SPREAD_DEFAULTS = {"mass": 20.0, "length": 20.0, "inertia": 20.0, "damping": 20.0,
@@ -97,6 +98,8 @@ SUMMARY_KEYS = ("experiment", "backend", "controller", "source", "seed", "distri
 MODEL_SAMPLED_RATE_HZ = 50.0
 #: step of drawn delays, s (the physics robot's time step)
 DELAY_STEP_S = 0.001
+#: most robots one batch task of a sweep runs (rrbot_lab.sim.batch)
+MAX_BATCH = 256
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -280,6 +283,46 @@ def run_case(exp_id: str, backend: str, controller: str | None, case, seed: int,
 
     return run_experiment(exp_id, backend=backend, controller=controller, robot=case,
                           seed=seed, timing=timing).report
+
+
+def run_cases(exp_id: str, backend: str, controller: str | None, cases: list, timing=None
+              ) -> list:
+    """Several runs of the sweep as one batch (in a worker): ``run_case`` of each (case, seed).
+
+    The robots run together (:func:`rrbot_lab.experiments.runner.run_experiments`,
+    vectorised across robots); each report is the one :func:`run_case` gives, and a
+    case that raises gets its :class:`~rrbot_lab.batch.TaskError` in its place.
+    """
+    import traceback
+
+    from .batch import TaskError, _one_line
+    from .experiments.runner import run_experiments
+
+    outs = run_experiments(exp_id, [tuple(c) for c in cases], backend=backend,
+                           controller=controller, timing=timing, return_exceptions=True)
+    return [TaskError(_one_line(o), "".join(traceback.format_exception(o)))
+            if isinstance(o, BaseException) else o.report for o in outs]
+
+
+def batch_chunks(n: int, *, jobs: int | None, scheduler: str | None) -> int:
+    """Robots per batch task: the whole set serially; about two batches per local worker;
+    at most :data:`MAX_BATCH` robots a task (an external cluster balances them)."""
+    import os
+
+    if scheduler is None and jobs == 1:
+        return max(1, n)
+    slots = (jobs or os.cpu_count() or 1) if scheduler is None else 4
+    return int(max(1, min(MAX_BATCH, math.ceil(n / (2 * slots)))))
+
+
+def _expand(results: list, sizes: list[int]) -> list:
+    """Batch results back to one per case (a batch that failed whole fails each case)."""
+    from .batch import TaskError
+
+    out = []
+    for r, k in zip(results, sizes, strict=True):
+        out.extend([r] * k if isinstance(r, TaskError) else r)
+    return out
 
 
 # ----- summary -----------------------------------------------------------------------------
@@ -738,11 +781,16 @@ def run(args: argparse.Namespace) -> int:
     if args.backend == "model" and any(c.noise_std or c.torque_noise_std or c.delay is not None
                                        for c, _ in cases):
         timing = Timing.sampled(rate_hz=MODEL_SAMPLED_RATE_HZ, delay=0.0)
-    tasks = [(exp.id, args.backend, controller, RobotCase(name="nominal"), args.seed, timing)]
-    tasks += [(exp.id, args.backend, controller, c, s, timing) for c, s in cases]
+    # the nominal robot first, then every case: batches of robots, one per task
+    robots = [(RobotCase(name="nominal"), args.seed), *cases]
+    size = batch_chunks(len(robots), jobs=args.jobs, scheduler=args.scheduler)
+    chunks = [robots[i:i + size] for i in range(0, len(robots), size)]
+    tasks = [(exp.id, args.backend, controller, chunk, timing) for chunk in chunks]
     where = args.scheduler or ("serial" if args.jobs == 1 else "LocalCluster")
-    results = run_tasks(run_case, tasks, scheduler=args.scheduler, jobs=args.jobs,
-                        progress=not args.quiet, desc=f"sweep {exp.id} [{args.backend}]")
+    results = _expand(run_tasks(run_cases, tasks, scheduler=args.scheduler, jobs=args.jobs,
+                                progress=not args.quiet, chunksize=1,
+                                desc=f"sweep {exp.id} [{args.backend}] ({len(robots)} robots)"),
+                      [len(c) for c in chunks])
     summary = summarize(exp=exp, backend=args.backend, controller=controller, source=source,
                         seed=args.seed, spread=spread, cases=cases, results=results[1:],
                         nominal=results[0], base=base)
@@ -755,11 +803,11 @@ def run(args: argparse.Namespace) -> int:
         worst = None
         w = summary["worst_case"]
         if w is not None:  # re-run here (deterministic): the trajectory for the figure
-            from .experiments.runner import run_experiment
+            from .experiments.runner import run_experiments
 
-            c, s = cases[w["index"]]
-            worst = run_experiment(exp.id, backend=args.backend, controller=controller,
-                                   robot=c, seed=s, timing=timing)
+            c, s = cases[w["index"]]  # (a batch of one computes exactly what a batch of N did)
+            worst = run_experiments(exp.id, [(c, s)], backend=args.backend,
+                                    controller=controller, timing=timing)[0]
             w["rerun_identical"] = worst.report == results[1 + w["index"]]
         figures = _figures(summary, exp, out, worst)
         artifacts += [*figures.values(), out / "index.html"]

@@ -37,7 +37,7 @@ import numpy as np
 from .base import Controller
 
 __all__ = ["ControllerBatch", "PerRobot", "ZeroBatch", "batch_controllers", "scalar_hypot",
-           "stack_params", "vectorized_model", "wrap_array"]
+           "stack_params", "take_params", "vectorized_model", "wrap_array"]
 
 
 @functools.cache
@@ -70,6 +70,11 @@ def stack_params(vectors: Sequence[tuple[float, ...]]) -> tuple:
         return tuple(float(v) for v in first)
     arr = np.array(vectors, dtype=float)
     return tuple(arr[:, j].copy() for j in range(arr.shape[1]))
+
+
+def take_params(p: tuple, idx: np.ndarray) -> tuple:
+    """Rows ``idx`` of a parameter tuple from :func:`stack_params` (floats stay floats)."""
+    return tuple(v[idx] if isinstance(v, np.ndarray) else v for v in p)
 
 
 class ControllerBatch:
@@ -109,6 +114,32 @@ class ControllerBatch:
         self.state = np.zeros((self.n, 0))
         self.faults: dict = {}
         self.active = np.ones(self.n, dtype=bool)
+
+    def take(self, idx: np.ndarray) -> ControllerBatch:
+        """The batch of robots ``idx`` only (a view for evaluating a subset; pure methods).
+
+        Every per-robot attribute (an array, a tuple of arrays or a list with
+        one entry per robot) is sliced; the rest is shared.
+        """
+        idx = np.asarray(idx)
+        if len(idx) == self.n and np.array_equal(idx, np.arange(self.n)):
+            return self
+        import copy
+
+        sub = copy.copy(self)
+        n = self.n
+        for k, v in self.__dict__.items():
+            if isinstance(v, np.ndarray) and v.ndim and v.shape[0] == n:
+                setattr(sub, k, v[idx])
+            elif isinstance(v, tuple) and any(isinstance(e, np.ndarray) for e in v):
+                setattr(sub, k, take_params(v, idx))
+            elif isinstance(v, list) and len(v) == n and k != "_trajs":
+                setattr(sub, k, [v[i] for i in idx.tolist()])
+        if len(getattr(self, "_trajs", ())) == n and n > 1:
+            sub._trajs = [self._trajs[i] for i in idx.tolist()]
+        sub.n = len(idx)
+        sub.faults = {}
+        return sub
 
     @property
     def n_state(self) -> int:

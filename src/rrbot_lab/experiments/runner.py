@@ -11,7 +11,7 @@ import numpy as np
 
 from ..control.base import Controller
 from ..control.contract import load_controller_file
-from ..errors import ControllerError, DesignError
+from ..errors import ControllerError, DesignError, OptionError
 from ..model.numeric import RobotModel
 from ..params import RobotParams, get_params
 from ..sim import metrics
@@ -24,7 +24,7 @@ from . import designs
 from .base import Check, Experiment, resolve
 from .registry import get
 
-__all__ = ["RunOutcome", "judge", "load_user_controller", "run_experiment"]
+__all__ = ["RunOutcome", "judge", "load_user_controller", "run_experiment", "run_experiments"]
 
 #: relative energy drift allowed on the undamped model (integrator at rtol 1e-10)
 ENERGY_DRIFT_LIMIT = 1e-6
@@ -179,6 +179,37 @@ def run_experiment(
         With ``report`` holding the contract's JSON object (``artifacts`` empty
         until the files are written).
     """
+    prep = _prepare(exp_id, backend=backend, params=params, options=options,
+                    controller=controller, timing=timing, x0=x0, robot=robot,
+                    noise_std=noise_std)
+    result = simulate(backend, prep.ctrl, **_sim_kwargs(prep, duration=duration,
+                                                         progress=progress, saturate=saturate,
+                                                         seed=seed, budget=budget,
+                                                         backend_options=backend_options))
+    return _finish(prep, result, saturate=saturate, seed=seed)
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """What a run is made of before it runs (:func:`_prepare`), shared by single and batch runs."""
+
+    exp: Experiment
+    backend: str
+    case: RobotCase
+    plant: RobotParams
+    varied: RobotParams | None
+    design_params: RobotParams
+    timing: Timing
+    start: np.ndarray
+    ctrl: Controller
+    controller: str | None
+    design: dict
+    noise: float
+
+
+def _prepare(exp_id, *, backend, params, options, controller, timing, x0, robot,
+             noise_std) -> _Prepared:
+    """Resolve the experiment, robot, timing, start and controller of one run (no run)."""
     exp = exp_id if isinstance(exp_id, Experiment) else get(exp_id)
     case = robot or RobotCase()
     options = dict(options or {})
@@ -218,16 +249,32 @@ def run_experiment(
                               "estimate it, or run --backend model (continuous)")
     noise = case.noise_std if noise_std is None and case.noise_std is not None else \
         (noise_std or 0.0)
-    result = simulate(
-        backend, ctrl, params=design_params, x0=start,
-        duration=exp.duration if duration is None else duration, timing=timing,
-        robot=varied, reference=resolve(exp.reference), progress=progress,
+    return _Prepared(exp=exp, backend=backend, case=case, plant=plant, varied=varied,
+                     design_params=design_params, timing=timing, start=start, ctrl=ctrl,
+                     controller=controller, design=design, noise=noise)
+
+
+def _sim_kwargs(prep: _Prepared, *, duration, progress, saturate, seed, budget,
+                backend_options) -> dict:
+    """The keyword arguments of :func:`rrbot_lab.sim.backends.simulate` for a prepared run."""
+    exp, case, backend = prep.exp, prep.case, prep.backend
+    return dict(
+        params=prep.design_params, x0=prep.start,
+        duration=exp.duration if duration is None else duration, timing=prep.timing,
+        robot=prep.varied, reference=resolve(exp.reference), progress=progress,
         torque_limit=exp.torque_bounds if saturate else None,
-        noise_std=noise, seed=seed, disturbances=case.disturbances(seed=seed) if
+        noise_std=prep.noise, seed=seed, disturbances=case.disturbances(seed=seed) if
         case.torque_noise_std or case.impulse else None, budget=budget,
         **({**exp.model_options, **(backend_options or {})} if backend == "model"
            else dict(backend_options or {})),
     )
+
+
+def _finish(prep: _Prepared, result: SimResult, *, saturate: bool, seed: int) -> RunOutcome:
+    """Judge a finished run and build its report (the JSON contract)."""
+    exp, case, plant, backend = prep.exp, prep.case, prep.plant, prep.backend
+    design_params, design, timing = prep.design_params, prep.design, prep.timing
+    start, controller, noise = prep.start, prep.controller, prep.noise
     checks, metrics_ = judge(exp, result, design, plant=plant)
     passed = all(c.passed for c in checks.values())
     report = {
@@ -261,3 +308,108 @@ def run_experiment(
         "artifacts": [],
     }
     return RunOutcome(experiment=exp, result=result, design=design, report=_json(report))
+
+
+def run_experiments(
+    exp_id: str | Experiment,
+    cases: list[tuple[RobotCase, int]],
+    *,
+    backend: str = "model",
+    params: str | RobotParams | None = None,
+    options: dict | None = None,
+    controller: str | None = None,
+    duration: float | None = None,
+    saturate: bool = False,
+    timing: Timing | None = None,
+    budget: Budget | None = None,
+    backend_options: dict | None = None,
+    batched: bool = True,
+    return_exceptions: bool = False,
+) -> list:
+    """One experiment and one design on many robots: ``run_experiment`` per (case, seed), batched.
+
+    Each case gets exactly what ``run_experiment(exp_id, robot=case, seed=seed, …)``
+    would give it (its own controller object, plant, timing, noise), and its
+    report is built the same way; the simulations of cases that share a timing
+    mode and rate run together through :func:`rrbot_lab.sim.batch.simulate_batch`
+    on the model and physics backends (vectorised controllers for the built-in
+    laws, one object per robot otherwise). Others (the ROS backend, a built
+    controller object shared by all cases, ``batched=False``) run one by one.
+
+    Parameters
+    ----------
+    exp_id : str or Experiment
+    cases : list of (RobotCase, int)
+        Each robot and its noise seed.
+    return_exceptions : bool
+        Put a case's exception in its place instead of raising it (a sweep or
+        grade keeps the other cases).
+    backend, params, options, controller, duration, saturate, timing, budget, backend_options
+        As :func:`run_experiment`.
+
+    Returns
+    -------
+    list
+        One :class:`RunOutcome` per case, in order (or its exception).
+    """
+    from ..sim.batch import BatchRobot, simulate_batch
+
+    out: list = [None] * len(cases)
+    preps: dict[int, _Prepared] = {}
+    for i, (case, _) in enumerate(cases):
+        try:
+            preps[i] = _prepare(exp_id, backend=backend, params=params, options=options,
+                                controller=controller, timing=timing, x0=None, robot=case,
+                                noise_std=None)
+        except Exception as exc:  # noqa: BLE001 - returned in its place when asked
+            if not return_exceptions:
+                raise
+            out[i] = exc
+    kwargs = {i: _sim_kwargs(p, duration=duration, progress=None, saturate=saturate,
+                             seed=cases[i][1], budget=budget, backend_options=backend_options)
+              for i, p in preps.items()}
+
+    def alone(i: int) -> None:
+        p = preps[i]
+        try:
+            out[i] = _finish(p, simulate(backend, p.ctrl, **kwargs[i]), saturate=saturate,
+                             seed=cases[i][1])
+        except Exception as exc:  # noqa: BLE001
+            if not return_exceptions:
+                raise
+            out[i] = exc
+
+    groups: dict[tuple, list[int]] = {}
+    for i, p in preps.items():
+        k = kwargs[i]
+        lone = (not batched or backend not in ("model", "physics")
+                or isinstance(controller, Controller)
+                or (not p.timing.is_sampled and (k["noise_std"] or (
+                    k["disturbances"] is not None and k["disturbances"].torque_noise_std > 0)))
+                or (backend == "physics" and not p.timing.is_sampled))
+        if lone:
+            alone(i)
+        else:
+            groups.setdefault((p.timing.mode, p.timing.rate_hz), []).append(i)
+    shared = ("params", "x0", "timing", "robot", "noise_std", "seed", "disturbances",
+              "progress")
+    for idx in groups.values():
+        if len(idx) == 1:
+            alone(idx[0])
+            continue
+        first = kwargs[idx[0]]
+        common = {k: v for k, v in first.items() if k not in shared}
+        robots = [BatchRobot(x0=tuple(kwargs[i]["x0"].tolist()), timing=kwargs[i]["timing"],
+                             params=(kwargs[i]["robot"] or kwargs[i]["params"])
+                             if backend == "model" else kwargs[i]["robot"],
+                             noise_std=kwargs[i]["noise_std"], seed=kwargs[i]["seed"],
+                             disturbances=kwargs[i]["disturbances"]) for i in idx]
+        try:
+            results = simulate_batch(backend, [preps[i].ctrl for i in idx], robots, **common)
+        except OptionError:  # a setting the batch cannot take: each case alone, its own error
+            for i in idx:
+                alone(i)
+            continue
+        for i, res in zip(idx, results, strict=True):
+            out[i] = _finish(preps[i], res, saturate=saturate, seed=cases[i][1])
+    return out

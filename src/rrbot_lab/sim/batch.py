@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.base import Controller
-from ..control.batched import ControllerBatch, batch_controllers, vectorized_model
+from ..control.batched import ControllerBatch, batch_controllers, take_params, vectorized_model
 from ..errors import OptionError
 from ..params import RobotParams
 from .core import (
@@ -127,9 +127,10 @@ class _ModelPlants:
         self.names = [pl.name for pl in self.plants]
         self._solver = None
 
-    def accel(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """q̈ (N,), (N,) of every robot from X (N, 4) and applied U (N, 2)."""
-        a1, a2 = self._gen.accel(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], U[:, 1], self._p)
+    def accel(self, X: np.ndarray, U: np.ndarray, idx=None) -> tuple[np.ndarray, np.ndarray]:
+        """q̈ of robots ``idx`` (default all) from their X (k, 4) and applied U (k, 2)."""
+        p = self._p if idx is None or len(idx) == self.n else take_params(self._p, idx)
+        a1, a2 = self._gen.accel(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], U[:, 1], p)
         return np.broadcast_to(a1, (len(X),)), np.broadcast_to(a2, (len(X),))
 
     def mass(self, Q: np.ndarray) -> np.ndarray:
@@ -155,13 +156,13 @@ class _ModelPlants:
         self._noise = _pre_drawn([pl.noise for pl in self.plants], n_samples)
         o = self.ode
 
-        def fun(t, S, live):
-            a1, a2 = self.accel(S, self.held)
-            return np.stack([S[:, 2], S[:, 3], a1, a2], axis=1), np.zeros(self.n, dtype=bool)
+        def fun(t, S, idx):
+            a1, a2 = self.accel(S, self.held[idx], idx)
+            return np.stack([S[:, 2], S[:, 3], a1, a2], axis=1), np.zeros(len(idx), dtype=bool)
 
-        def stop(t, S, ok):
+        def stop(t, S, idx, ok):
             big = ok & ~np.all(np.abs(S) <= DIVERGENCE_LIMIT, axis=1)
-            return [(i, "diverged") for i in np.flatnonzero(big).tolist()]
+            return [(r, "diverged") for r in np.flatnonzero(big).tolist()]
 
         from .ode_batch import BatchDopri
 
@@ -279,23 +280,18 @@ class _PhysicsPlants:
         h = self.quantum
         nstep = int(round((t_end - t) / h))
         ctrl = np.repeat(self.held[:, None, :], nstep, axis=1)
-        has = live & ~np.isnan(switch_t)
-        if has.any():
-            k = np.rint((switch_t - t) / h).astype(int)
-            for i in np.flatnonzero(has).tolist():
-                ctrl[i, k[i]:] = switch_u[i]
-                self.held[i] = switch_u[i]
-        kick = live & ~np.isnan(imp_t)
-        if kick.any():
-            k = np.rint((imp_t - t) / h).astype(int)
-            for i in np.flatnonzero(kick).tolist():
-                ctrl[i, k[i], int(imp_j[i]) - 1] += float(imp_s[i]) / h
+        for i in np.flatnonzero(live & ~np.isnan(switch_t)).tolist():
+            ctrl[i, round((switch_t[i] - t) / h):] = switch_u[i]
+            self.held[i] = switch_u[i]
+        for i in np.flatnonzero(live & ~np.isnan(imp_t)).tolist():
+            ctrl[i, round((imp_t[i] - t) / h), int(imp_j[i]) - 1] += float(imp_s[i]) / h
         idx = np.flatnonzero(live)
         if not len(idx):
             return
         models = [self.models[i] for i in idx.tolist()]
         out, _ = self.pool.rollout(models, self.datas, self.state[idx], ctrl[idx],
-                                   control_spec=self.ctrl_spec, nstep=nstep)
+                                   control_spec=self.ctrl_spec, nstep=nstep,
+                                   chunk_size=max(1, len(idx) // (5 * self.nthread)))
         end = out[:, -1]
         self.state[idx] = end
         bad = ~np.all(np.isfinite(end), axis=1)
@@ -352,37 +348,49 @@ def _continuous(plants: _ModelPlants, batch: ControllerBatch, X0, duration, limi
     needs_acc = batch.needs_acceleration
     wall0 = time.perf_counter()
 
-    def fun(t, S, live):
-        batch.active = live
+    subs: dict[bytes, ControllerBatch] = {}
+
+    def sub_batch(idx: np.ndarray) -> ControllerBatch:
+        key = idx.tobytes()
+        sub = subs.get(key)
+        if sub is None:
+            if len(subs) > 64:
+                subs.clear()
+            sub = subs[key] = batch.take(idx)
+            sub.active = np.ones(len(idx), dtype=bool)
+        sub.faults = {}
+        return sub
+
+    def fun(t, S, idx):
+        sub = sub_batch(idx)
         Y = S[:, :2] if positions_only else S[:, :4]
         Z = S[:, 4:]
-        batch.faults = {}
-        U = batch.output(t, Y, Z)
-        bad = np.zeros(N, dtype=bool)
-        bad[list(batch.faults)] = True
-        fine = np.all(np.isfinite(U), axis=1) & np.all(np.abs(U) <= TORQUE_SANITY_LIMIT,
-                                                       axis=1)
-        bad |= live & ~fine
+        U = sub.output(t, Y, Z)
+        bad = np.zeros(len(idx), dtype=bool)
+        top = np.abs(U).max() if U.size else 0.0
+        if not top <= TORQUE_SANITY_LIMIT:  # (NaN too) then find which robots
+            bad |= ~(np.all(np.abs(U) <= TORQUE_SANITY_LIMIT, axis=1))
         Uc = U if lim is None else np.clip(U, -lim, lim)
-        a1, a2 = plants.accel(S, Uc)
+        a1, a2 = plants.accel(S, Uc, idx)
         cols = [S[:, 2], S[:, 3], a1, a2]
         if nz:
-            Zd = batch.derivative(t, Y, Z, U, np.stack([a1, a2], axis=1) if needs_acc else None)
-            bad[list(batch.faults)] = True
+            Zd = sub.derivative(t, Y, Z, U, np.stack([a1, a2], axis=1) if needs_acc else None)
             cols += [Zd[:, j] for j in range(nz)]
+        bad[list(sub.faults)] = True
         return np.stack(cols, axis=1), bad
 
-    def stop(t, S, ok):
+    def stop(t, S, idx, ok):
         out = []
         big = ok & ~np.all(np.abs(S[:, :4]) <= DIVERGENCE_LIMIT, axis=1)
-        for i in np.flatnonzero(big).tolist():
-            out.append((i, f"diverged at t={t[i]:.3f} s (|state| > {DIVERGENCE_LIMIT:g})"))
-        over = ok & (solver.n_evals >= budget.max_evals)
+        for r in np.flatnonzero(big).tolist():
+            out.append((r, f"diverged at t={t[r]:.3f} s (|state| > {DIVERGENCE_LIMIT:g})"))
+        over = ok & (solver.n_evals[idx] >= budget.max_evals)
         wall = time.perf_counter() - wall0
         if wall > budget.wall_s:
             over = ok
-        for i in np.flatnonzero(over & ~big).tolist():
-            out.append((i, _budget_status(float(t[i]), budget, int(solver.n_evals[i]), wall)))
+        for r in np.flatnonzero(over & ~big).tolist():
+            out.append((r, _budget_status(float(t[r]), budget, int(solver.n_evals[idx[r]]),
+                                          wall)))
         return out
 
     n_samples = int(round(duration / sample_dt)) + 1

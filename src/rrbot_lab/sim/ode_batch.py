@@ -36,10 +36,11 @@ def _rms(a: np.ndarray) -> np.ndarray:
 class BatchDopri:
     """Integrator state of N systems ``y' = fun(t, y)``, y of shape (N, n).
 
-    ``fun(t, Y, live)`` gets t (N,), Y (N, n) and the mask of robots still
-    integrating, and returns ``(F, bad)``: F (N, n) and a (N,) mask of robots
-    whose evaluation failed (a controller fault: they stop at once, status
-    ``"fault"``, keeping the outputs reached so far).
+    ``fun(t, Y, idx)`` gets the rows of the robots still integrating: their
+    indices ``idx`` (k,), times t (k,) and states Y (k, n); it returns
+    ``(F, bad)``: F (k, n) and a (k,) mask of robots whose evaluation failed
+    (a controller fault: they stop at once, status ``"fault"``, keeping the
+    outputs reached so far).
 
     Attributes
     ----------
@@ -59,7 +60,7 @@ class BatchDopri:
     atol: float
     max_step: float
     t_eval: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    stop: Callable | None = None  # stop(t (N,), Y, live) -> list of (index, reason)
+    stop: Callable | None = None  # stop(t (k,), Y, idx, ok) -> [(row, reason)]
 
     def __post_init__(self) -> None:
         N, n = self.n_robots, self.n_dim
@@ -74,75 +75,87 @@ class BatchDopri:
         """(N,) mask of robots that stopped with a reason."""
         return np.array([s is not None for s in self.status])
 
-    def _emit(self, mask, t, y, h=None, dense=None) -> None:
-        """Outputs of robots in ``mask``: at t_eval ≤ t + 1e-12 (dense between t − h and t)."""
+    def _emit(self, idx, t, y, h=None, dense=None) -> None:
+        """Outputs of robots ``idx`` (rows of t, y): at t_eval ≤ t + 1e-12 (dense in the step)."""
         te, m = self.t_eval, len(self.t_eval)
-        if m == 0:
+        if m == 0 or not len(idx):
             return
+        rows = np.arange(len(idx))
         while True:
-            k = np.minimum(self.k_out, m - 1)
-            pend = mask & (self.k_out < m) & (te[k] <= t + 1e-12)
+            k = self.k_out[idx]
+            pend = (k < m) & (te[np.minimum(k, m - 1)] <= t + 1e-12)
             if not pend.any():
                 return
-            idx = np.flatnonzero(pend)
-            kk = self.k_out[idx]
+            r, g, kk = rows[pend], idx[pend], k[pend]
             if dense is None:
-                self.out[idx, kk] = y[idx]
+                self.out[g, kk] = y[r]
             else:
                 yo, r2, r3, r4, r5, t_old = dense
-                th = ((te[kk] - t_old[idx]) / h[idx])[:, None]
+                th = ((te[kk] - t_old[r]) / h[r])[:, None]
                 th1 = 1.0 - th
-                self.out[idx, kk] = yo[idx] + th * (r2[idx] + th1 * (r3[idx] + th * (
-                    r4[idx] + th1 * r5[idx])))
-            self.k_out[idx] += 1
+                self.out[g, kk] = yo[r] + th * (r2[r] + th1 * (r3[r] + th * (
+                    r4[r] + th1 * r5[r])))
+            self.k_out[g] += 1
 
     def integrate(self, t0: np.ndarray, tf: np.ndarray, y0: np.ndarray,
                   live: np.ndarray) -> np.ndarray:
         """Integrate robots in ``live`` from ``t0`` to ``tf`` (each (N,)); return Y (N, n).
 
         Robots not in ``live`` keep ``y0``. Each call starts afresh (starting
-        step), as one call of the single-run integrator.
+        step), as one call of the single-run integrator. Only the robots still
+        integrating are evaluated (the set shrinks as robots finish).
         """
-        with np.errstate(all="ignore"):
-            return self._integrate(np.asarray(t0, dtype=float).copy(),
-                                   np.asarray(tf, dtype=float), np.array(y0, dtype=float),
-                                   np.array(live, dtype=bool))
+        y = np.array(y0, dtype=float)
+        idx = np.flatnonzero(np.asarray(live, dtype=bool))
+        if len(idx):
+            with np.errstate(all="ignore"):
+                self._integrate(idx, np.asarray(t0, dtype=float)[idx].copy(),
+                                np.asarray(tf, dtype=float)[idx].copy(), y)
+        return y
 
-    def _fail(self, idx, reason) -> None:
-        for i in np.atleast_1d(idx).tolist():
-            if self.status[i] is None:
-                self.status[i] = reason if isinstance(reason, str) else reason(i)
+    def _fail(self, g, reason) -> None:
+        """Robot ``g`` (global index) stops with ``reason``."""
+        if self.status[g] is None:
+            self.status[g] = reason
 
-    def _integrate(self, t, tf, y, run):
+    def _integrate(self, idx, t, tf, Yall):
+        """Integrate rows ``idx`` of ``Yall`` in place (t, tf: their times)."""
         rtol, atol, max_step = self.rtol, self.atol, self.max_step
         fun = self.fun
-        self._emit(run, t, y)
-        f0, bad = fun(t, y, run)
-        self.n_evals[run] += 1
-        if bad.any():
-            self._fail(np.flatnonzero(bad & run), "fault")
-            run = run & ~bad
+        y = Yall[idx]
+        self._emit(idx, t, y)
+
+        def keep(mask):  # drop the robots not in mask (their state written back first)
+            nonlocal idx, t, tf, y, f0, h
+            Yall[idx] = y
+            idx, t, tf, y, f0, h = idx[mask], t[mask], tf[mask], y[mask], f0[mask], h[mask]
+
+        f0, bad = fun(t, y, idx)
+        h = np.zeros(len(idx))
+        self.n_evals[idx] += 1
         finite = np.all(np.isfinite(y), axis=1) & np.all(np.isfinite(f0), axis=1)
-        nf = run & ~finite
-        if nf.any():
-            self._fail(np.flatnonzero(nf), lambda i: "non-finite initial state or derivative "
-                       f"at t={t[i]:g} s")
-            run = run & finite
+        for r in np.flatnonzero(bad | ~finite).tolist():
+            self._fail(int(idx[r]), "fault" if bad[r] else
+                       f"non-finite initial state or derivative at t={t[r]:g} s")
+        keep(~bad & finite)
+        if not len(idx):
+            return
         # starting step (Hairer et al. §II.4), per robot
         sc = atol + np.abs(y) * rtol
         d0 = _rms(y / sc)
         d1 = _rms(f0 / sc)
         h0 = np.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1)
-        f1, bad = fun(t + h0, y + h0[:, None] * f0, run)
-        self.n_evals[run] += 1
-        if bad.any():
-            self._fail(np.flatnonzero(bad & run), "fault")
-            run = run & ~bad
+        f1, bad = fun(t + h0, y + h0[:, None] * f0, idx)
+        self.n_evals[idx] += 1
         d2 = _rms((f1 - f0) / sc) / h0
         dm = np.maximum(d1, d2)
         h1 = np.where(dm <= 1e-15, np.maximum(1e-6, h0 * 1e-3),
                       (0.01 / np.where(dm <= 1e-15, 1.0, dm)) ** (1 / 5))
         h = np.minimum(np.minimum(np.minimum(100 * h0, h1), max_step), tf - t)
+        for r in np.flatnonzero(bad).tolist():
+            self._fail(int(idx[r]), "fault")
+        if bad.any():
+            keep(~bad)
 
         fac_min, fac_max, safety = 0.2, 10.0, 0.9
         c2, c3, c4, c5 = _C[1:5]
@@ -150,62 +163,68 @@ class BatchDopri:
             (a61, a62, a63, a64, a65), (b1, _, b3, b4, b5, b6) = _A[1:]
         e1, _, e3, e4, e5, e6, e7 = _E
         dd1, dd3, dd4, dd5, dd6, dd7 = _D
-        while True:
-            run = run & (t < tf - 1e-12 * np.maximum(1.0, np.abs(tf)))
-            if not run.any():
-                break
-            under = run & ~(h >= 1e-12 * np.maximum(1.0, np.abs(t)))
-            if under.any():
-                self._fail(np.flatnonzero(under), lambda i, t=t: "step size underflow "
-                           f"at t={t[i]:.4g} s")
-                run = run & ~under
-                if not run.any():
+        while len(idx):
+            going = t < tf - 1e-12 * np.maximum(1.0, np.abs(tf))
+            under = going & ~(h >= 1e-12 * np.maximum(1.0, np.abs(t)))
+            for r in np.flatnonzero(under).tolist():
+                self._fail(int(idx[r]), f"step size underflow at t={t[r]:.4g} s")
+            if not going.all() or under.any():
+                keep(going & ~under)
+                if not len(idx):
                     break
-            h = np.where(run, np.minimum(h, tf - t), 0.0)
+            h = np.minimum(h, tf - t)
             H = h[:, None]
             k1 = f0
-            k2, b2 = fun(t + c2 * h, y + H * (a21 * k1), run)
-            k3, b3_ = fun(t + c3 * h, y + H * (a31 * k1 + a32 * k2), run)
-            k4, b4_ = fun(t + c4 * h, y + H * (a41 * k1 + a42 * k2 + a43 * k3), run)
-            k5, b5_ = fun(t + c5 * h, y + H * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4), run)
+            k2, b2 = fun(t + c2 * h, y + H * (a21 * k1), idx)
+            k3, b3_ = fun(t + c3 * h, y + H * (a31 * k1 + a32 * k2), idx)
+            k4, b4_ = fun(t + c4 * h, y + H * (a41 * k1 + a42 * k2 + a43 * k3), idx)
+            k5, b5_ = fun(t + c5 * h, y + H * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4), idx)
             k6, b6_ = fun(t + h, y + H * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4
-                                          + a65 * k5), run)
+                                          + a65 * k5), idx)
             y_new = y + H * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6)
-            k7, b7_ = fun(t + h, y_new, run)
-            self.n_evals[run] += 6
-            bad = run & (b2 | b3_ | b4_ | b5_ | b6_ | b7_)
-            if bad.any():
-                self._fail(np.flatnonzero(bad), "fault")
-                run = run & ~bad
+            k7, b7_ = fun(t + h, y_new, idx)
+            self.n_evals[idx] += 6
+            bad = b2 | b3_ | b4_ | b5_ | b6_ | b7_
             err = _rms(H * (e1 * k1 + e3 * k3 + e4 * k4 + e5 * k5 + e6 * k6 + e7 * k7)
                        / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new))))
-            fin = np.isfinite(err)
-            retry = run & ~fin
+            fin = np.isfinite(err) & ~bad
+            retry = ~np.isfinite(err) & ~bad
             h = np.where(retry, h * 0.25, h)
-            self.n_rejected[retry] += 1
-            ok = run & fin & (err <= 1.0)
-            rej = run & fin & ~(err <= 1.0)
+            self.n_rejected[idx[retry]] += 1
+            ok = fin & (err <= 1.0)
+            rej = fin & ~(err <= 1.0)
+            stopped = bad.copy()
+            for r in np.flatnonzero(bad).tolist():
+                self._fail(int(idx[r]), "fault")
             if ok.any():
                 t_new = t + h
                 r2 = y_new - y
                 r3 = H * k1 - r2
                 r4 = r2 - H * k7 - r3
                 r5 = H * (dd1 * k1 + dd3 * k3 + dd4 * k4 + dd5 * k5 + dd6 * k6 + dd7 * k7)
-                self._emit(ok, t_new, y_new, h, (y, r2, r3, r4, r5, t))
+                self._emit_rows(ok, idx, t_new, y_new, h, (y, r2, r3, r4, r5, t))
                 okc = ok[:, None]
                 y = np.where(okc, y_new, y)
                 f0 = np.where(okc, k7, f0)
                 t = np.where(ok, t_new, t)
-                self.n_steps[ok] += 1
+                self.n_steps[idx[ok]] += 1
                 with np.errstate(divide="ignore"):
                     fac = np.where(err == 0, fac_max,
                                    np.minimum(fac_max, np.maximum(fac_min, safety * err ** -0.2)))
                 h = np.where(ok, np.minimum(h * fac, max_step), h)
                 if self.stop is not None:
-                    for i, reason in self.stop(t, y, ok):
-                        self._fail(i, reason)
-                        run[i] = False
+                    for r, reason in self.stop(t, y, idx, ok):
+                        self._fail(int(idx[r]), reason)
+                        stopped[r] = True
             if rej.any():
-                self.n_rejected[rej] += 1
+                self.n_rejected[idx[rej]] += 1
                 h = np.where(rej, h * np.maximum(fac_min, safety * err ** -0.2), h)
-        return y
+            if stopped.any():
+                keep(~stopped)
+        Yall[idx] = y
+
+    def _emit_rows(self, ok, idx, t, y, h, dense) -> None:
+        """Dense outputs of the rows in ``ok`` (accepted steps)."""
+        r = np.flatnonzero(ok)
+        yo, r2, r3, r4, r5, t_old = dense
+        self._emit(idx[r], t[r], y[r], h[r], (yo[r], r2[r], r3[r], r4[r], r5[r], t_old[r]))
