@@ -270,9 +270,13 @@ def cmd_check(args: argparse.Namespace) -> int:
 # ----- rrbot lab / list / ros --------------------------------------------------------------
 def cmd_lab(args: argparse.Namespace) -> int:
     """Run every experiment on the chosen backends and write the report."""
-    from .report.lab import run_lab
+    from .sim.backends import default_timing
 
     backends = [b.strip() for b in args.backends.split(",") if b.strip()]
+    for b in backends:  # an unknown backend: its one-line error before the lab's modules load
+        default_timing(b)
+    from .report.lab import run_lab
+
     return run_lab(out=Path(args.out), backends=backends, video=args.video, jobs=args.jobs,
                    progress=not args.quiet, only=args.only)
 
