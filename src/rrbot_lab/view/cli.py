@@ -120,6 +120,9 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError(f"cannot listen on {args.host}:{args.port} ({exc.strerror or exc}); "
                           "choose another --port (0 picks a free one)") from None
     print(f"rrbot view: {server.url}", file=sys.stderr, flush=True)
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"rrbot view: note: listening on {args.host}: whoever reaches this machine can "
+              "open the page and start runs", file=sys.stderr, flush=True)
     what = {"run": f"playing {args.run} on {args.backend}", "ros": "showing ROS live",
             "replay": f"replaying {args.source}"}[app.mode]
     print(f"rrbot view: {what}; Ctrl-C stops", file=sys.stderr, flush=True)
