@@ -112,6 +112,9 @@ def test_own_master_started_and_gone_with_the_node(tmp_path):
     (["--params", "/nonexistent.urdf"], "neither 'gazebo' nor an existing URDF file"),
     (["--record", "out.txt"], "must end in .bag"),
     (["--torque-limit", "a,b"], "torque limit must be 'T' or 'T1,T2'"),
+    (["--controllers", "turbo"], "--controllers 'turbo': unknown controller 'turbo'"),
+    (["--controllers", "joint1_position_controller,nope"], "unknown controller 'nope'"),
+    (["--world-rate", "47"], "--world-rate 47 Hz is not a whole number"),
 ])
 def test_bad_options_are_one_line_errors(args, says, tmp_path):
     out = subprocess.run([sys.executable, "-m", "rrbot_lab.ros.node", *args],
@@ -142,11 +145,55 @@ def test_print_env_lets_the_system_python_import_gazebo_msgs(tmp_path):
     assert "export ROS_MASTER_URI=http://127.0.0.1:11311" in printed.stdout
     script = (f"eval \"$({sys.executable} -m rrbot_lab.ros.node --print-env)\" && "
               f"{SYSTEM_PYTHON} -c 'from gazebo_msgs.srv import SetModelConfiguration as S; "
-              "import os; print(S._md5sum, os.environ[\"ROS_IP\"])'")
+              "from controller_manager_msgs.srv import SwitchController as W; "
+              "import os; print(S._md5sum, W._md5sum, os.environ[\"ROS_IP\"])' && "
+              "rosmsg show gazebo_msgs/ModelStates && "
+              "rossrv show controller_manager_msgs/ListControllers")
     out = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=60,
                          env=env)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["10e3139d3b669c40afc057d38956fff7", "127.0.0.1"]
+    first, *shown = out.stdout.splitlines()
+    # md5sums of real catkin builds (test_ros_msgs.py names the sources)
+    assert first.split() == ["10e3139d3b669c40afc057d38956fff7",
+                             "b29a7abc673b2c54c14b54e50f8d06a5", "127.0.0.1"]
+    assert shown[0] == "string[] name" and "geometry_msgs/Twist[] twist" in shown
+    assert "---" in shown and "controller_manager_msgs/ControllerState[] controller" in shown
+
+
+def test_a_second_simulator_is_refused_and_the_first_lives_on(tmp_path):
+    """Before: the second /gazebo made the master shut the first down, which stopped the
+    master it had started, and both died with [Errno 111] Connection refused."""
+    import xmlrpc.client
+
+    from rrbot_lab.ros.master import free_port, master_online
+    from rrbot_lab.ros.procs import PARENT_ENV, stop_process
+
+    uri = f"http://127.0.0.1:{free_port()}"
+    env = dict(os.environ, ROS_MASTER_URI=uri, ROS_HOME=str(tmp_path), ROS_IP="127.0.0.1")
+    env[PARENT_ENV] = str(os.getpid())
+    args = [sys.executable, "-m", "rrbot_lab.ros.node", "--rtf", "5", "--no-camera",
+            "--no-laser", "--no-tf"]
+    first = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True, start_new_session=True)
+    try:
+        master = xmlrpc.client.ServerProxy(uri)
+        wait_until(lambda: master_online(uri, timeout=0.2) and "/gazebo/reset_world" in {
+            s for s, _ in master.getSystemState("/t")[2][2]}, 30, "the first simulator")
+        second = subprocess.run(args, env=env, capture_output=True, text=True, timeout=60)
+        assert second.returncode == 2
+        lines = [ln for ln in second.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1, second.stderr
+        assert "a simulator already runs on " + uri in lines[0]
+        assert "node /gazebo at http://127.0.0.1:" in lines[0]
+        assert f"(pid {first.pid})" in lines[0]
+        time.sleep(0.5)
+        assert first.poll() is None and master_online(uri)
+        code, _, pid = xmlrpc.client.ServerProxy(master.lookupNode("/t", "/gazebo")[2]).getPid(
+            "/t")
+        assert (code, pid) == (1, first.pid)
+    finally:
+        stop_process(first, grace=5.0)
+    assert first.returncode == 0, first.stderr.read()
 
 
 def test_duration_exits_and_trajectory_is_written(ros, tmp_path):  # noqa: F811

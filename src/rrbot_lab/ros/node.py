@@ -915,6 +915,8 @@ def run(args: argparse.Namespace) -> int:
 
         known = sorted(controller_params().get("rrbot", {}))
         controllers = resolve_controllers(getattr(args, "controllers", "effort"), known)
+        if getattr(args, "world_rate", None):
+            _check_grid(args.world_rate, args.timestep, "--world-rate")
         robot = _make_robot(args, urdf, varied)
     except (NodeError, MsgGenerationError, ValueError) as exc:
         print(f"rrbot ros: error: {exc}", file=sys.stderr)
