@@ -90,3 +90,14 @@ def test_an_option_without_a_value_form_is_designed_every_time():
     for _ in range(2):
         designs.design(get("a2-lqr"), get_course(), {"Q": Weird()})
     assert designs.info() == {"hits": 0, "misses": 0, "unkeyable": 2, "size": 0}
+
+
+def test_the_memory_keeps_the_most_recent_designs(monkeypatch):
+    monkeypatch.setattr(designs, "MAX_DESIGNS", 2)
+    designs.clear()
+    lqr = get("a2-lqr")
+    for r in ("1,1", "2,2", "1,1", "3,3"):  # "2,2" is the least recently used when "3,3" comes
+        designs.design(lqr, get_course(), {"R": {o.name: o for o in lqr.options}["R"].parse(r)})
+    assert designs.info() == {"hits": 1, "misses": 3, "unkeyable": 0, "size": 2}
+    designs.design(lqr, get_course(), {"R": np.diag([1.0, 1.0])})
+    assert designs.info()["hits"] == 2  # "1,1" was kept

@@ -22,6 +22,7 @@ remembered: only the design step.
 from __future__ import annotations
 
 import copy
+import threading
 from collections import OrderedDict
 from typing import TYPE_CHECKING, Any
 
@@ -39,6 +40,7 @@ MAX_DESIGNS = 128
 
 _CACHE: OrderedDict[tuple, tuple[Controller, dict]] = OrderedDict()
 _STATS = {"hits": 0, "misses": 0, "unkeyable": 0}
+_LOCK = threading.Lock()  # runs in threads (the live view, thread pools) share the memory
 
 
 class _Unkeyable(Exception):
@@ -91,25 +93,32 @@ def design(exp: Experiment, params: RobotParams, options: dict) -> tuple[Control
                _key(dict(options)))
         hash(key)
     except (_Unkeyable, TypeError, AttributeError):
-        _STATS["unkeyable"] += 1
+        with _LOCK:
+            _STATS["unkeyable"] += 1
         return build(params, options)
-    kept = _CACHE.get(key)
+    with _LOCK:
+        kept = _CACHE.get(key)
+        if kept is not None:
+            _STATS["hits"] += 1
+            _CACHE.move_to_end(key)
+        else:
+            _STATS["misses"] += 1
     if kept is not None:
-        _STATS["hits"] += 1
-        _CACHE.move_to_end(key)
         return copy.deepcopy(kept)
-    _STATS["misses"] += 1
     ctrl, record = build(params, options)
-    _CACHE[key] = copy.deepcopy((ctrl, record))  # pristine: before any run changes ctrl
-    while len(_CACHE) > MAX_DESIGNS:
-        _CACHE.popitem(last=False)
+    pristine = copy.deepcopy((ctrl, record))  # before any run changes ctrl
+    with _LOCK:
+        _CACHE[key] = pristine
+        while len(_CACHE) > MAX_DESIGNS:
+            _CACHE.popitem(last=False)
     return ctrl, record
 
 
 def clear() -> None:
     """Forget every remembered design (and reset the counts)."""
-    _CACHE.clear()
-    _STATS.update(hits=0, misses=0, unkeyable=0)
+    with _LOCK:
+        _CACHE.clear()
+        _STATS.update(hits=0, misses=0, unkeyable=0)
 
 
 def info() -> dict[str, int]:
