@@ -186,6 +186,8 @@ def run_page(browser, run_view):
 
 # ----- --run: the arm moves, the plots grow ----------------------------------------------------
 def test_run_arm_moves_and_plots_grow(run_page, run_view):
+    from rrbot_lab.params import get_params
+
     p = run_page
     p.wait("rrbotView.runs >= 1 && rrbotView.t > 0")
     assert p.js("document.querySelector('#scene canvas').getContext('webgl2') !== null")
@@ -207,6 +209,15 @@ def test_run_arm_moves_and_plots_grow(run_page, run_view):
     scene2, plots2 = p.shot("#scene"), p.shot("#plot-q")
     # the arm went from near its start (30°, 45°) toward upright: many scene pixels changed
     assert _changed(scene1, scene2) > 500
+    # and it is drawn where the URDF puts it: joint 1 at (0, 0.1, 1.95) m, joint 2 l1 further
+    # (l1 from params.from_urdf, an independent parser), the laser box 0.975 m beyond joint 2,
+    # both rotating about +y (assets/rrbot.urdf)
+    q1, q2 = np.radians(p.js("rrbotView.pose"))
+    l1 = get_params("gazebo").l1
+    j2 = np.array([l1 * math.sin(q1), 0.2, 1.95 + l1 * math.cos(q1)])
+    laser = j2 + 0.975 * np.array([math.sin(q1 + q2), 0.0, math.cos(q1 + q2)])
+    np.testing.assert_allclose(p.js("rrbotView.linkOrigin('link3')"), j2, atol=1e-6)
+    np.testing.assert_allclose(p.js("rrbotView.linkOrigin('hokuyo_link')"), laser, atol=1e-6)
     # the angle curves are drawn up to the playhead: more ink at the later moment
     ink1, ink2 = _ink(plots1), _ink(plots2)
     assert ink2 > 1.3 * ink1 and ink2 - ink1 > 150, (ink1, ink2)

@@ -62,6 +62,7 @@ function buildRobot(scene, { ghost = false } = {}) {
     }
   }
   const root = linkGroups[scene.root];
+  root.userData.links = linkGroups;
   if (ghost) {
     // the fixed base coincides with the robot's: draw only what moves
     for (const mesh of root.children.filter((c) => c.isMesh)) mesh.visible = false;
@@ -123,6 +124,16 @@ export class RobotView {
     if (qDeg) set(this.robot, qDeg);
     this.ghost.root.visible = !!ghostDeg;
     if (ghostDeg) set(this.ghost, ghostDeg);
+  }
+
+  // a link frame's origin in the URDF's world frame (m): what the page drew, for tests
+  linkOrigin(name) {
+    const g = this.robot.root.userData.links[name];
+    if (!g) return null;
+    this.scene.updateMatrixWorld(true);
+    const v = g.getWorldPosition(new THREE.Vector3());
+    this.world.worldToLocal(v);
+    return [v.x, v.y, v.z];
   }
 
   render() {

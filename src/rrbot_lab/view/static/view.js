@@ -311,6 +311,7 @@ async function main() {
   $("speed").value = String(state.speed);
   $("mode").textContent = { run: "run", replay: `replay of ${session.folder}`, ros: `ROS live (${session.master})` }[session.mode];
   view = new RobotView($("scene"), session.scene);
+  hooks.linkOrigin = (name) => view.linkOrigin(name);
   view.controls.addEventListener("change", () => { state.dirty = true; });
   for (const k of ["q", "dq", "tau"]) plots[k] = new Plot($(`plot-${k}`));
   buildTransport();
