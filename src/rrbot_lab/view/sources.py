@@ -137,12 +137,20 @@ class RunApp:
         from .trace import from_outcome
 
         a = self.args
+        shown = [-1]
+
+        def progress(frac: float) -> None:  # "running … 40 %" in the page, every 5 %
+            pct = int(20 * frac) * 5
+            if pct != shown[0]:
+                shown[0] = pct
+                self.hub.publish("busy", {"busy": True, "label": job["label"], "percent": pct})
+
         try:
             outcome = run_experiment(
                 job["exp"], backend=job["backend"], params=a.params, options=job["options"],
                 controller=a.controller, duration=a.duration, saturate=a.saturate,
                 timing=job["timing"], x0=job["x0"], robot=job["case"], noise_std=a.noise,
-                seed=a.seed)
+                seed=a.seed, progress=progress)
             run = from_outcome(outcome, label=job["label"])
             with self._lock:
                 run["index"] = len(self._runs)

@@ -58,7 +58,15 @@ function buildRobot(scene, { ghost = false } = {}) {
     motion.add(child);
     parent.add(frame);
     if (j.type === "revolute" || j.type === "continuous") {
-      joints[j.name] = { group: motion, axis: new THREE.Vector3(...j.axis).normalize() };
+      const axis = new THREE.Vector3(...j.axis).normalize();
+      joints[j.name] = { group: motion, axis };
+      if (!ghost) { // the joint itself: a small axle along its axis (a marker, not physics)
+        const axle = new THREE.Mesh(new THREE.CylinderGeometry(0.035, 0.035, 0.3, 20),
+                                    new THREE.MeshStandardMaterial({ color: 0x90a4ae, metalness: 0.5 }));
+        axle.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), axis);
+        axle.name = `${j.name}-axle`;
+        frame.add(axle);
+      }
     }
   }
   const root = linkGroups[scene.root];
@@ -79,7 +87,7 @@ export class RobotView {
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0xdfe6ea);
     this.camera = new THREE.PerspectiveCamera(40, 1, 0.05, 100);
-    this.camera.position.set(0.3, 2.2, 5.2);
+    this.camera.position.set(1.6, 2.6, 4.9);
     this.controls = new OrbitControls(this.camera, this.renderer.domElement);
     this.controls.target.set(0, 2.1, 0);
     this.controls.update();

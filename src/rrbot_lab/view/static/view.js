@@ -326,7 +326,7 @@ async function main() {
   es.addEventListener("busy", (ev) => {
     const b = JSON.parse(ev.data);
     $("tune-run").disabled = b.busy;
-    if (b.busy) setStatus(`running ${b.label}…`, "busy");
+    if (b.busy) setStatus(`running ${b.label}…` + (b.percent != null ? ` ${b.percent} %` : ""), "busy");
   });
   es.addEventListener("error", (ev) => {
     if (!ev.data) return; // the stream itself (reconnecting): not a message
