@@ -93,6 +93,12 @@ class CubicTrajectory:
         The expressions of :meth:`scalar`, elementwise (held outside ``[t0, tf]``).
         """
         t = np.asarray(t, dtype=float)
+        lo, hi = (float(t), float(t)) if t.ndim == 0 else (float(t.min()), float(t.max()))
+        if hi < self.t0 or lo > self.tf:  # every robot holds the same end
+            held = self._q0 if hi < self.t0 else self._qf
+            zero = np.zeros_like(t)
+            return tuple(zero + v for v in held), (zero,) * len(held), (zero,) * len(held)
+        inside = lo >= self.t0 and hi <= self.tf
         before, after = t < self.t0, t > self.tf
         s = t - self.t0
         q, dq, ddq = [], [], []
@@ -100,6 +106,11 @@ class CubicTrajectory:
             qj = c0 + s * (c1 + s * (c2 + s * c3))
             dqj = c1 + s * (2.0 * c2 + 3.0 * s * c3)
             ddqj = 2.0 * c2 + 6.0 * s * c3
+            if inside:
+                q.append(qj)
+                dq.append(dqj)
+                ddq.append(ddqj)
+                continue
             q.append(np.where(before, a, np.where(after, b, qj)))
             dq.append(np.where(before | after, 0.0, dqj))
             ddq.append(np.where(before | after, 0.0, ddqj))

@@ -1,0 +1,200 @@
+"""Batches of robots (issue 15 item 4): simulate_batch and run_experiments against single runs.
+
+The source of every expected value is the agreement of two implementations:
+a batch of N robots (one integration over all N states with vectorised
+controllers and dynamics, or MuJoCo's threaded rollout) against N sequential
+``run_experiment`` calls (the core's one-robot loops). Physics runs must agree
+bit for bit (the same ``mj_step`` on the same torques); model runs to
+rounding on continuous timing (the same steps, NumPy arithmetic) and to the
+integrator tolerance on sampled timing (the single run integrates each
+interval with the compiled kernel). The generated model on NumPy arrays is
+checked against the generated scalar code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rrbot_lab.control.base import Controller
+from rrbot_lab.control.batched import PerRobot, batch_controllers, vectorized_model
+from rrbot_lab.experiments.runner import run_experiment, run_experiments
+from rrbot_lab.model.codegen import generated
+from rrbot_lab.params import get_params
+from rrbot_lab.sim.batch import BatchRobot, simulate_batch
+from rrbot_lab.sim.core import Disturbances
+from rrbot_lab.sim.timing import Timing
+from rrbot_lab.sim.variation import RobotCase
+
+#: robots: heavier / lighter link 2, another start, an impulse, a delay (seeded noise)
+CASES = [
+    (RobotCase(name="heavier", changes={"m2": ("%", 15.0)}), 11),
+    (RobotCase(name="lighter, kicked", changes={"m2": ("%", -10.0), "l1": ("%", 5.0)},
+               impulse=(2.5, 2, 0.15)), 12),
+    (RobotCase(name="other start", x0=tuple(np.radians([25.0, 40.0, 10.0, -5.0]))), 13),
+]
+SAMPLED_CASES = [
+    (RobotCase(name="delay, noise", changes={"m1": ("%", 10.0)}, delay=0.005,
+               noise_std=2e-4), 21),
+    (RobotCase(name="torque noise, kick", torque_noise_std=0.05, impulse=(1.013, 1, -0.1)), 22),
+    (RobotCase(name="long delay", delay=0.027, changes={"I2": ("%", -20.0)}), 23),
+]
+
+
+def _pair(exp_id, cases, **kw):
+    batch = run_experiments(exp_id, cases, **kw)
+    single = [run_experiment(exp_id, robot=c, seed=s, **kw) for c, s in cases]
+    return batch, single
+
+
+def test_vectorised_model_is_the_generated_code_on_arrays(rng):
+    """Every generated function on (N,) arrays equals the scalar one row by row."""
+    vec, gen = vectorized_model(), generated()
+    p = tuple(float(getattr(get_params("gazebo"), n)) for n in gen.PARAM_NAMES)
+    args = rng.uniform(-3, 3, (6, 50))
+    for name in ("accel", "inverse", "regressor", "mass", "coriolis", "gravity"):
+        n_in = {"accel": 6, "inverse": 6, "regressor": 6, "mass": 2, "coriolis": 4,
+                "gravity": 2}[name]
+        got = getattr(vec, name)(*args[:n_in], p)
+        for i in range(50):
+            want = getattr(gen, name)(*args[:n_in, i], p)
+            row = [np.broadcast_to(g, (50,))[i] for g in got]
+            np.testing.assert_allclose(row, want, rtol=1e-13, atol=1e-13, err_msg=name)
+
+
+@pytest.mark.parametrize("exp_id", ["a2-lqr", "a4-fl", "a6-adaptive"])
+def test_model_continuous_batch_equals_single_runs(exp_id):
+    """The single runs' steps, states within the integrator's tolerance (rtol 1e-8: 1e-6 rad
+    over the run), the same checks, t_converge and max|τ|."""
+    duration = 8.0 if exp_id == "a6-adaptive" else None  # a6's law is the costliest: shorter
+    batch, single = _pair(exp_id, CASES, duration=duration)
+    for b, s in zip(batch, single, strict=True):
+        assert abs(b.result.meta["n_steps"] - s.result.meta["n_steps"]) <= \
+            0.01 * s.result.meta["n_steps"]
+        assert b.result.meta["batch"]["controller"] == "vectorised"
+        np.testing.assert_allclose(b.result.t, s.result.t, rtol=0, atol=0)
+        np.testing.assert_allclose(b.result.x, s.result.x, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(b.result.u, s.result.u, rtol=0, atol=1e-4)
+        rb, rs = b.report, s.report
+        assert rb["passed"] == rs["passed"] and rb["status"] == rs["status"] == "ok"
+        assert {k: c["passed"] for k, c in rb["checks"].items()} == \
+            {k: c["passed"] for k, c in rs["checks"].items()}
+        assert rb["t_converge_s"] == pytest.approx(rs["t_converge_s"], abs=1e-9)
+        np.testing.assert_allclose(rb["max_abs_tau"], rs["max_abs_tau"], rtol=1e-6)
+    if exp_id == "a6-adaptive":  # one α̂ per robot: each robot adapted to its own arm
+        finals = [np.asarray(b.result.signals["alpha_hat"][-1]) for b in batch]
+        for b, s in zip(batch, single, strict=True):
+            np.testing.assert_allclose(b.result.signals["alpha_hat"],
+                                       s.result.signals["alpha_hat"], atol=1e-6)
+        assert np.max(np.abs(finals[0] - finals[1])) > 1e-3
+
+
+def test_a_robot_in_a_batch_of_n_equals_it_in_a_batch_of_one():
+    """Nothing couples the robots: bitwise the same trajectory whatever the batch."""
+    many = run_experiments("a6-adaptive", CASES, duration=4.0)
+    one = run_experiments("a6-adaptive", CASES[1:2], duration=4.0)
+    assert np.array_equal(many[1].result.x, one[0].result.x)
+    assert many[1].report == one[0].report
+
+
+@pytest.mark.parametrize("exp_id", ["a2-lqr", "a3-observer", "a6-adaptive"])
+def test_physics_batch_equals_the_single_runs(exp_id):
+    """MuJoCo's rollout steps as PhysicsRobot does.
+
+    Delays (one longer than a sample), measurement and torque noise and impulses
+    differ per robot; a3's observer and a6's α̂ keep one state per robot. With
+    elementwise laws (u = −K x, the regressor law) every state and report is
+    identical bit for bit; the observer's matrix products (stacked in the
+    batch, one by one alone) round differently, so there 1e-9.
+    """
+    cases = SAMPLED_CASES + [CASES[1]]
+    batch, single = _pair(exp_id, cases, backend="physics", duration=3.0)
+    for b, s in zip(batch, single, strict=True):
+        assert b.result.meta["batch"]["robots"] == len(cases)
+        if exp_id == "a3-observer":
+            np.testing.assert_allclose(b.result.x, s.result.x, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(b.result.signals["x_hat"], s.result.signals["x_hat"],
+                                       rtol=0, atol=1e-9)
+            assert b.report["passed"] == s.report["passed"]
+            continue
+        assert np.array_equal(b.result.x, s.result.x)
+        assert np.array_equal(b.result.u, s.result.u)
+        assert b.report == s.report
+
+
+def test_model_sampled_batch_equals_single_runs_to_tolerance():
+    """Sampled model: delays, noise, torque noise and impulses per robot, to 1e-7."""
+    timing = Timing.sampled(rate_hz=50.0)
+    batch, single = _pair("a6-adaptive", SAMPLED_CASES, timing=timing, duration=3.0)
+    for b, s in zip(batch, single, strict=True):
+        np.testing.assert_allclose(b.result.x, s.result.x, atol=1e-7)
+        np.testing.assert_allclose(b.result.u, s.result.u, atol=1e-5)
+        np.testing.assert_allclose(b.result.signals["u_applied"],
+                                   s.result.signals["u_applied"], atol=1e-5)
+        assert b.report["status"] == s.report["status"]
+
+
+class _Leaky(Controller):
+    """A student-style controller (no batch): PD plus an integral state, raising on a cue."""
+
+    def __init__(self, kick_at: float = np.inf) -> None:
+        super().__init__()
+        self.kick_at = kick_at
+
+    def initial_state(self, y0):
+        return np.zeros(2)
+
+    def output(self, t, y, z):
+        if t > self.kick_at:
+            raise RuntimeError("student bug")
+        return -np.array([60.0 * y[0] + 12 * y[2] + 5 * z[0], 25.0 * y[1] + 4 * y[3] + 2 * z[1]])
+
+    def derivative(self, t, y, z, u):
+        return np.array([y[0], y[1]])
+
+
+def test_a_class_without_batch_runs_one_object_per_robot_and_faults_stay_per_robot():
+    """The fallback: the same results as alone; one robot's exception stops that robot."""
+    ctrls = [_Leaky(), _Leaky(kick_at=1.0), _Leaky()]
+    assert isinstance(batch_controllers(ctrls), PerRobot)
+    x0s = [np.radians([30, 45, 0, 0]), np.radians([20, 10, 0, 0]), np.radians([-10, 5, 0, 0])]
+    robots = [BatchRobot(x0=tuple(x), timing=Timing.continuous(), params=get_params("course"))
+              for x in x0s]
+    got = simulate_batch("model", ctrls, robots, duration=2.0)
+    from rrbot_lab.sim.model_backend import simulate_model
+
+    for i, (g, x0) in enumerate(zip(got, x0s, strict=True)):
+        alone = simulate_model(_Leaky(kick_at=1.0 if i == 1 else np.inf), x0=x0, duration=2.0)
+        assert g.status == alone.status
+        np.testing.assert_allclose(g.x, alone.x, atol=1e-10)
+    assert got[0].status == got[2].status == "ok"
+    assert "RuntimeError: student bug" in got[1].status and "test_sim_batch.py:" in got[1].status
+
+
+def test_physics_fallback_controller_matches_its_single_runs():
+    """A non-batchable controller on the physics batch (called per sample) equals alone."""
+    robots = [BatchRobot(x0=tuple(np.radians([30, 45, 0, 0])), timing=Timing.sampled(),
+                         params=get_params("gazebo").with_(m2=m), seed=3,
+                         disturbances=Disturbances(torque_noise_std=0.02, seed=5))
+              for m in (0.9, 1.1)]
+    got = simulate_batch("physics", [_Leaky(), _Leaky()], robots, duration=2.0)
+    from rrbot_lab.sim.physics import simulate_physics
+
+    for g, r in zip(got, robots, strict=True):
+        alone = simulate_physics(_Leaky(), x0=r.x0, duration=2.0, params=r.params,
+                                 disturbances=r.disturbances)
+        assert np.array_equal(g.x, alone.x) and np.array_equal(g.u, alone.u)
+
+
+def test_bad_batches_are_one_line_errors():
+    from rrbot_lab.errors import OptionError
+
+    r = BatchRobot(x0=(0.1, 0.0, 0.0, 0.0), timing=Timing.continuous(),
+                   params=get_params("course"))
+    with pytest.raises(OptionError, match="one controller per robot"):
+        simulate_batch("model", [], [r], duration=1.0)
+    with pytest.raises(OptionError, match="physics robot runs sampled only"):
+        simulate_batch("physics", [_Leaky()], [r], duration=1.0)
+    mixed = [r, BatchRobot(x0=r.x0, timing=Timing.sampled(), params=r.params)]
+    with pytest.raises(OptionError, match="one timing mode"):
+        simulate_batch("model", [_Leaky(), _Leaky()], mixed, duration=1.0)
