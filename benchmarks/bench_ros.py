@@ -26,8 +26,15 @@ Figures
 5. **simulate_ros** at the default RTF: wall time of a 15 s a2-style LQR run
    and its largest deviation from the physics backend run with the same delay
    (GAZEBO_DELAY_S: the two must agree to rounding).
+6. **cost of tf, laser and camera** (``rrbot ros --no-tf/--no-laser/--no-camera``):
+   for each set of sensors (subscribed by this process, since camera and laser
+   work only for subscribers) the achieved real-time factor when RTF 1 is
+   asked and when the simulator runs as fast as it can (``--rtf 1000``), the
+   images and scans received per simulated second (30 and 40 declared), and the
+   CPU seconds per wall second of the simulator with its children (camera
+   process, robot_state_publisher).
 
-Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_ros.py [--quick]``
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_ros.py [--quick] [--sensors-only]``
 (prints one line per figure; ``--json`` prints one JSON object instead).
 """
 
@@ -235,6 +242,86 @@ def backend_run(K: np.ndarray) -> dict:
                                      for k, v in res.meta["command_delay_s"].items()}}
 
 
+#: figure 6: (name, rrbot ros options, topics this process subscribes to)
+SENSOR_CASES = [
+    ("none", ["--no-camera", "--no-laser", "--no-tf"], ()),
+    ("tf", ["--no-camera", "--no-laser"], ()),
+    ("laser", ["--no-camera", "--no-tf"], ("laser",)),
+    ("camera", ["--no-laser", "--no-tf"], ("camera",)),
+    ("all", [], ("laser", "camera")),
+]
+
+
+def _cpu_seconds(pid: int) -> float:
+    """utime + stime of a process and its live descendants, s (Linux /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+            for t in Path(f"/proc/{p}/task").iterdir():
+                kids = (t / "children").read_text().split()
+                todo.extend(int(k) for k in kids)
+        except (OSError, IndexError, ValueError):
+            continue
+    return total
+
+
+def sensor_cost(g: Graph, *, seconds: float) -> list[dict]:
+    """Figure 6: achieved RTF, sensor message rates and CPU per set of sensors."""
+    from sensor_msgs.msg import Image, JointState, LaserScan
+
+    rospy = g.rospy
+    rows = []
+    for name, opts, topics in SENSOR_CASES:
+        for rtf in (1.0, 1000.0):
+            g.start_sim("--rtf", f"{rtf:g}", "--seed", "1", *opts)
+            lock = threading.Lock()
+            got = {"js": [], "laser": [], "camera": []}
+
+            def keep(key, lock=lock, got=got):
+                def cb(m):
+                    with lock:
+                        got[key].append((time.perf_counter(), m.header.stamp.to_sec()))
+                return cb
+
+            subs = [rospy.Subscriber("/rrbot/joint_states", JointState, keep("js"),
+                                     queue_size=100)]
+            if "laser" in topics:
+                subs.append(rospy.Subscriber("/rrbot/laser/scan", LaserScan, keep("laser"),
+                                             queue_size=10))
+            if "camera" in topics:
+                subs.append(rospy.Subscriber("/rrbot/camera1/image_raw", Image,
+                                             keep("camera"), queue_size=2, buff_size=1 << 24))
+            deadline = time.monotonic() + 20
+            while min(s.get_num_connections() for s in subs) < 1 and time.monotonic() < deadline:
+                time.sleep(0.02)
+            time.sleep(1.0)  # the camera sets up MuJoCo and GL on its first subscriber
+            with lock:
+                for v in got.values():
+                    v.clear()
+            cpu0, w0 = _cpu_seconds(g.sim.pid), time.perf_counter()
+            time.sleep(seconds)
+            cpu1, w1 = _cpu_seconds(g.sim.pid), time.perf_counter()
+            with lock:
+                snap = {k: list(v) for k, v in got.items()}
+            for s in subs:
+                s.unregister()
+            js = snap["js"]
+            sim_s = js[-1][1] - js[0][1] if len(js) > 1 else math.nan
+            wall_s = js[-1][0] - js[0][0] if len(js) > 1 else math.nan
+            row = {"sensors": name, "rtf_asked": rtf, "achieved_rtf": sim_s / wall_s,
+                   "cpu_per_wall_s": (cpu1 - cpu0) / (w1 - w0), "sim_s": sim_s}
+            for key in ("laser", "camera"):
+                if key in topics:
+                    row[f"{key}_per_sim_s"] = len(snap[key]) / sim_s if sim_s > 0 else math.nan
+            rows.append(row)
+    g.stop_sim()
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rtfs", default="1,2,5,10,20,40,80",
@@ -243,6 +330,10 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="jitter window, wall s")
     ap.add_argument("--quick", action="store_true", help="fewer trials, RTFs 1,5,20,80")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--sensors-only", action="store_true",
+                    help="only figure 6 (cost of tf, laser and camera)")
+    ap.add_argument("--sensor-seconds", type=float, default=6.0,
+                    help="figure 6: measuring window per case, wall s")
     args = ap.parse_args()
     if args.quick:
         args.trials, args.seconds, args.rtfs = 30, 3.0, "1,5,20,80"
@@ -257,6 +348,11 @@ def main() -> int:
     g = Graph(work)
     report: dict = {}
     try:
+        report["sensors"] = sensor_cost(g, seconds=args.sensor_seconds)
+        if args.sensors_only:
+            g.close()
+            _print_sensors(report["sensors"], as_json=args.json)
+            return 0
         report.update(latency_and_jitter(g, trials=args.trials, seconds=args.seconds))
         runs = [lqr_run(g, float(r), K) for r in args.rtfs.split(",")]
         report["lqr_client"] = runs
@@ -291,11 +387,23 @@ def main() -> int:
     print(f"fastest RTF at which the rospy LQR client stabilizes: asked "
           f"{report['max_stabilizing_rtf']}, achieved {report['max_stabilizing_achieved_rtf']:.1f}"
           " (the simulator runs slower than asked when the machine cannot keep up)")
+    _print_sensors(report["sensors"], as_json=False)
     b = report["simulate_ros"]
     print(f"simulate_ros (RTF {b['rtf']:g}), 15 s LQR: {b['wall_s']:.1f} s wall, {b['status']}, "
           f"max deviation from the physics backend {b['max_dev_deg']:.2f} deg, command delay "
           f"median {b['command_delay_sim_ms']['median']:.0f} ms sim")
     return 0
+
+
+def _print_sensors(rows: list[dict], *, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps({"sensors": rows}))
+        return
+    for r in rows:
+        extra = "".join(f", {k.split('_')[0]} {r[k]:.1f}/sim s" for k in
+                        ("laser_per_sim_s", "camera_per_sim_s") if k in r)
+        print(f"sensors {r['sensors']:<6} RTF asked {r['rtf_asked']:g}: achieved "
+              f"{r['achieved_rtf']:.2f}, CPU {r['cpu_per_wall_s']:.2f} s/s{extra}")
 
 
 if __name__ == "__main__":

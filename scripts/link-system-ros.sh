@@ -26,6 +26,14 @@ if [ -x /usr/bin/python3 ]; then
          "$sys_ver; recreate the venv with /usr/bin/python3 if ROS imports fail" >&2
   fi
 fi
+# course scripts run with the system python and import numpy/scipy/matplotlib and tf2_ros
+# (Debian's, from install-system-deps.sh); the venv keeps its own numpy (the .pth is last)
+if [ -x /usr/bin/python3 ] && ! /usr/bin/python3 -c 'import numpy, scipy, matplotlib, tf2_ros' \
+    >/dev/null 2>&1; then
+  echo "link-system-ros: /usr/bin/python3 cannot import numpy, scipy, matplotlib and tf2_ros" \
+       "(install them with scripts/install-system-deps.sh as root)" >&2
+  [ "${RRBOT_REQUIRE_ROS:-0}" = 1 ] && exit 1
+fi
 if ! "$VENV/bin/python" -c 'import rospy, genpy, std_msgs.msg' >/dev/null 2>&1; then
   echo "link-system-ros: the venv cannot import rospy yet (install ROS 1 with" \
        "scripts/install-system-deps.sh as root); ROS tests will skip" >&2

@@ -26,6 +26,7 @@ from gazebo_msgs.srv import JointRequest, SetModelConfiguration
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import CameraInfo, Image, JointState, LaserScan
 from std_msgs.msg import Float64
+from tf2_msgs.msg import TFMessage
 
 FRAMES = ("link3", "camera_link_optical", "hokuyo_link")
 UNKNOWN_JOINT = "no_such_joint_probe"
@@ -42,6 +43,11 @@ def main():
     img_stamps = []
     info = []
     logs = []
+    tf_stamps = set()  # stamps robot_state_publisher published joint transforms with
+
+    def on_tf(m):
+        with lock:
+            tf_stamps.update(t.header.stamp.to_nsec() for t in m.transforms)
 
     def on_js(m):
         with lock:
@@ -73,7 +79,8 @@ def main():
             rospy.Subscriber("/rrbot/camera1/image_raw", Image, on_img, queue_size=2,
                              buff_size=1 << 24),
             rospy.Subscriber("/rrbot/camera1/camera_info", CameraInfo, on_info, queue_size=2),
-            rospy.Subscriber("/rosout_agg", Log, on_log, queue_size=100)]
+            rospy.Subscriber("/rosout_agg", Log, on_log, queue_size=100),
+            rospy.Subscriber("/tf", TFMessage, on_tf, queue_size=100)]
     pubs = [rospy.Publisher(f"/rrbot/joint{j}_effort_controller/command", Float64,
                             queue_size=1, latch=True) for j in (1, 2)]
     deadline = time.time() + 20
@@ -115,10 +122,19 @@ def main():
                        angle_max=m.angle_max, angle_increment=m.angle_increment,
                        range_min=m.range_min, range_max=m.range_max, frame_id=m.header.frame_id,
                        n_intensities=len(m.intensities), time_increment=m.time_increment)
+            # tf at a joint_states stamp robot_state_publisher published (no interpolation)
+            deadline = time.time() + 5
+            tf_s = tf_q = None
+            while tf_s is None and time.time() < deadline:
+                with lock:
+                    tf_s, tf_q = next(((st, qq) for st, qq in js if st > after
+                                       and st in tf_stamps), (None, None))
+                time.sleep(0.02)
+            rec.update(tf_stamp=tf_s, tf_q=tf_q)
             tf = {}
             for frame in FRAMES:
                 try:
-                    t = buf.lookup_transform("world", frame, rospy.Time(0, js_s),
+                    t = buf.lookup_transform("world", frame, rospy.Time(0, tf_s or 0),
                                              rospy.Duration(5))
                     tr, ro = t.transform.translation, t.transform.rotation
                     tf[frame] = [tr.x, tr.y, tr.z, ro.x, ro.y, ro.z, ro.w]
@@ -153,6 +169,10 @@ def main():
         results["img_stamps"] = list(img_stamps)
         results["scan_stamps"] = [s for s, _ in scans]
         results["clock_end"] = rospy.get_rostime().to_nsec()
+        first = min(tf_stamps) if tf_stamps else 0
+        seen = [st for st, _ in js if st >= first]
+        results["tf_share_of_joint_states"] = (
+            sum(st in tf_stamps for st in seen) / len(seen) if seen else 0.0)
         if info:
             m = info[0]
             results["camera_info"] = {"K": list(m.K), "P": list(m.P), "R": list(m.R),

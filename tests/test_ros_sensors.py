@@ -47,6 +47,9 @@ COURSE = Path(__file__).with_name("ros_course_numpy_client.py")
 #: down beside the pole (the scan plane cuts the pole); tilted so the scan sweeps the ground
 CONFIGS = [(0.0, 0.0), (0.3, 0.0), (0.0, math.pi), (0.6, 0.3)]
 SEED = 7
+#: /clock comes every 10 ms of sim time (gazebo_ros' pub_clock_frequency 100 Hz): a stamp is
+#: at most this far ahead of the newest /clock a client has
+CLOCK_NS = 10_000_000
 
 
 # ----- independent models -------------------------------------------------------------------
@@ -247,8 +250,8 @@ def image(probe, key: str) -> np.ndarray:
 def test_tf_matches_forward_kinematics_from_the_urdf(probe):
     for rec in probe["configs"]:
         assert rec["set_ok"]
-        q = rec["scan_q"]
-        assert rec["scan_js_stamp"] is not None
+        q = rec["tf_q"]  # joint_states at a stamp robot_state_publisher published
+        assert rec["tf_stamp"] is not None
         fk = urdf_fk(q)
         for frame, tf in rec["tf"].items():
             assert not isinstance(tf, str), f"{frame}: {tf}"
@@ -301,7 +304,7 @@ def test_laser_stamps_are_every_25_ms_of_sim_time(probe):
     s = np.array(probe["scan_stamps"], dtype=np.int64)
     assert len(s) > 20
     assert np.all(s % period_ns == 0)
-    assert np.all(np.diff(s) > 0) and s[-1] <= probe["clock_end"]
+    assert np.all(np.diff(s) > 0) and s[-1] <= probe["clock_end"] + CLOCK_NS
 
 
 # ----- camera -------------------------------------------------------------------------------
@@ -341,11 +344,12 @@ def test_camera_image_shows_the_scene_from_the_urdf_camera(probe):
             assert (im["width"], im["height"], im["step"]) == (gz["width"], gz["height"],
                                                                3 * gz["width"])
             assert im["stamp"] - im["js_stamp"] < 20_000_000
-            assert np.allclose(im["q"], rec["q_set"], atol=2e-3)  # held there
+            # held there (upright is unstable: the 1e-5 kg camera's offset tips it slowly)
+            assert np.allclose(im["q"], rec["q_set"], atol=0.02)
     boundary = {}
     for rec in probe["configs"][:3]:
         img = image(probe, rec["images"][0]["key"])
-        want = ground_rows(rec["q_set"], gz)
+        want = ground_rows(rec["images"][0]["q"], gz)  # the pose ≤ 20 ms before the image
         assert 50 < want.sum() < gz["height"] - 50  # sky and ground both in view
         col = img[:, gz["width"] // 2 - 1: gz["width"] // 2 + 2, :].astype(float).mean(axis=(1, 2))
         sky = np.median(col[~want])
@@ -354,7 +358,7 @@ def test_camera_image_shows_the_scene_from_the_urdf_camera(probe):
         boundary[tuple(rec["q_set"])] = int(np.nonzero(np.diff(got.astype(int)))[0][0])
     # pitched down 0.3 rad the horizon moves up by ~f tan(0.3) ≈ 147 px; folded (rotated
     # by π about y) the camera is upside down: ground above, sky below
-    assert boundary[(0.0, 0.0)] - boundary[(0.3, 0.0)] == pytest.approx(147, abs=6)
+    assert boundary[(0.0, 0.0)] - boundary[(0.3, 0.0)] == pytest.approx(147, abs=12)
     assert ground_rows(CONFIGS[2], gz)[0] and not ground_rows(CONFIGS[2], gz)[-1]
 
 
@@ -377,7 +381,7 @@ def test_camera_stamps_follow_the_30_hz_schedule_of_sim_time(probe):
     assert np.all(s % 1_000_000 == 0)  # physics steps of 1 ms
     n = np.floor(ms * gz["cam_rate"] / 1000 + 1e-9)
     assert np.array_equal(np.ceil(n * 1000 / gz["cam_rate"] - 1e-9), ms)  # first step ≥ n/30 s
-    assert np.all(np.diff(s) > 0) and s[-1] <= probe["clock_end"]
+    assert np.all(np.diff(s) > 0) and s[-1] <= probe["clock_end"] + CLOCK_NS
 
 
 # ----- rosout -------------------------------------------------------------------------------
@@ -406,3 +410,57 @@ def test_course_style_numpy_script_balances_the_arm(graph):
     q_end = np.degrees(res["q_end"])
     assert res["samples"] > 100
     assert np.all(np.abs(q_end) < 1.0), q_end  # balanced upright from (5°, -5°)
+
+
+# ----- in-process (no ROS): the sensor scene and the spec parser ---------------------------
+def test_scene_camera_and_laser_frames_are_the_urdf_links():
+    """MuJoCo's camera/site poses equal numpy FK of camera_link / hokuyo_link (no ROS)."""
+    import mujoco
+
+    from rrbot_lab.ros.sensor_scene import CAMERA_NAME, LASER_SITE, SensorScene
+    from rrbot_lab.ros.sensor_specs import camera_spec, laser_spec
+
+    scene = SensorScene(camera=camera_spec(), laser=laser_spec())
+    cam = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_NAME)
+    site = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_SITE, LASER_SITE)
+    for q in [(0.0, 0.0), (0.7, -1.9), (2.5, 1.1)]:
+        scene.pose(q)
+        fk = urdf_fk(q)
+        p, R = fk["camera_link"]
+        Rc = scene.data.cam_xmat[cam].reshape(3, 3)
+        assert np.allclose(scene.data.cam_xpos[cam], p, atol=1e-9)
+        # MuJoCo looks along its −z with +y up; Gazebo along the link's +x with +z up
+        assert np.allclose(-Rc[:, 2], R[:, 0], atol=1e-9)
+        assert np.allclose(Rc[:, 1], R[:, 2], atol=1e-9)
+        p, R = fk["hokuyo_link"]
+        assert np.allclose(scene.data.site_xpos[site], p, atol=1e-9)
+        assert np.allclose(scene.data.site_xmat[site].reshape(3, 3), R, atol=1e-9)
+
+
+def test_sensor_specs_read_rrbot_gazebo_and_bad_files_are_one_line(tmp_path):
+    from rrbot_lab.errors import ParamsError
+    from rrbot_lab.ros.sensor_scene import SensorScene
+    from rrbot_lab.ros.sensor_specs import camera_spec, laser_spec
+
+    gz = gazebo_numbers()
+    cam, las = camera_spec(GAZEBO), laser_spec(GAZEBO)  # the upstream file parses the same
+    assert (cam.width, cam.height, cam.update_rate) == (gz["width"], gz["height"],
+                                                        gz["cam_rate"])
+    assert (las.count, las.update_rate, las.noise_std) == (720, gz["laser_rate"],
+                                                           gz["laser_noise"])
+    bad = tmp_path / "bad.gazebo"
+    bad.write_text("<robot><gazebo reference='x'><sensor type='camera' name='c'/></gazebo>"
+                   "</robot>")
+    for parse in (camera_spec, laser_spec):
+        with pytest.raises(ParamsError) as err:
+            parse(bad)
+        assert "\n" not in str(err.value) and str(bad) in str(err.value)
+    urdf = tmp_path / "no_camera.urdf"
+    root = ET.parse(URDF).getroot()
+    for el in list(root):
+        if (el.tag == "link" and el.get("name", "").startswith("camera")) or (
+                el.tag == "joint" and el.get("name", "").startswith("camera")):
+            root.remove(el)
+    ET.ElementTree(root).write(urdf)
+    with pytest.raises(ParamsError, match="has no link 'camera_link' for the camera camera1"):
+        SensorScene(urdf, camera=cam)

@@ -134,6 +134,12 @@ def start_rosout(uri: str) -> subprocess.Popen | None:
               "package rosout; scripts/install-system-deps.sh)", file=sys.stderr, flush=True)
         return None
     env = loopback_env(uri=uri)
+    try:  # rosout writes $ROS_LOG_DIR or $ROS_HOME/log/rosout.log (roslaunch makes the folder)
+        import rospkg
+
+        os.makedirs(rospkg.get_log_dir(env), exist_ok=True)
+    except (ImportError, OSError):
+        pass
     # roscore.xml: <node pkg="rosout" type="rosout" name="rosout" respawn="true"/>
     return spawn_with_parent([exe, "__name:=rosout"], env=env, stdout=subprocess.DEVNULL)
 
