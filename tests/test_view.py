@@ -340,6 +340,8 @@ def test_replay_folder_with_two_runs_has_a_picker(browser, tmp_path):
     ([], "rrbot: error: give one of --run EXPERIMENT, --ros or RESULT_DIR"),
     (["--run", "a2-lqr", "--poles", "-1,-2,-3,-4"], "rrbot: error: a2-lqr does not take --poles"),
     (["/no/such/folder"], "rrbot: error: /no/such/folder does not exist"),
+    (["--ros", "--experiment", "a1-passive"], "rrbot: error: a1-passive has no spec to draw"),
+    (["--run", "a2-lqr", "--experiment", "a2-lqr"], "rrbot: error: --experiment goes with --ros"),
 ])
 def test_bad_input_is_one_line_exit_2(args, expect):
     r = subprocess.run([sys.executable, "-m", "rrbot_lab.cli", "view", *args],
@@ -366,10 +368,11 @@ def test_ros_live_set_configuration_moves_the_arm(browser, ros, tmp_path):  # no
     require_ros()
     ros.start_sim()
     states = ros.states()
-    v = View(["--ros"], tmp_path, env=ros.env)
+    v = View(["--ros", "--experiment", "a2-lqr"], tmp_path, env=ros.env)
     try:
         p = Page(browser, v.url)
         p.wait("rrbotView.liveSamples > 10")
+        assert "spec of a2-lqr" in p.page.locator("#mode").inner_text()
 
         def press(button: str, service: str) -> None:  # a page button, and its answer shown
             p.js("document.getElementById('ros-state').textContent = ''")

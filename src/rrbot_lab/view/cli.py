@@ -43,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run this experiment here and play it (e.g. a2-lqr)")
     parser.add_argument("--ros", action="store_true",
                         help="show a running `rrbot ros` (or Gazebo's RRBot) live")
+    parser.add_argument("--experiment", default=None, metavar="EXPERIMENT",
+                        help="with --ros: draw this experiment's spec bands and reference "
+                             "ghost (e.g. a4-fl while your script runs it)")
     parser.add_argument("--port", type=_port, default=0,
                         help="TCP port (default 0: a free one)")
     parser.add_argument("--host", default="127.0.0.1",
@@ -98,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
     if texts and not args.run:
         raise OptionError(f"design options ({', '.join('--' + k for k in texts)}) go with "
                           "--run EXPERIMENT")
+    if args.experiment and not args.ros:
+        raise OptionError("--experiment goes with --ros (with --run the experiment is given)")
     job = None
     if args.run:
         from .sources import RunApp
@@ -107,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.ros:
         from .ros_source import RosApp
 
-        app = RosApp()
+        app = RosApp(experiment=args.experiment)
     else:
         from .sources import ReplayApp
 

@@ -37,15 +37,20 @@ class RosApp:
     ----------
     model : str
         Gazebo model name used by ``set_model_configuration`` (``rrbot``).
+    experiment : str, optional
+        An experiment whose spec the plots show (its convergence band around its
+        reference at the sample's time, its torque bounds) with the reference
+        pose as the ghost: what a student's script running it should achieve.
     """
 
     mode = "ros"
 
-    def __init__(self, *, model: str = "rrbot") -> None:
+    def __init__(self, *, model: str = "rrbot", experiment: str | None = None) -> None:
         from ..ros.master import master_online, master_uri
 
         self.hub = Hub()
         self.model = model
+        self.spec = _Spec(experiment) if experiment else None
         uri = master_uri()
         if not master_online(uri, timeout=2.0):
             raise BackendError(f"no ROS master at {uri}; start `rrbot ros` (or roscore and "
@@ -106,6 +111,8 @@ class RosApp:
                   "dq": None if dq is None else [math.degrees(v) for v in dq],
                   "tau": tau, "stamp": msg.header.stamp.to_sec(), "recv": recv,
                   "seq": self.count}
+        if self.spec is not None:
+            sample["qd"], sample["dqd"] = self.spec.reference_deg(sample["t"])
         with self._lock:
             self.count += 1
             self.last = sample
@@ -116,7 +123,8 @@ class RosApp:
         """Mode, scene and the master the node is on."""
         return {"mode": self.mode, "scene": self._scene, "master": self.uri,
                 "tuning": False, "speed": 1.0, "samples": self.count,
-                "publishers": self._publishers()}
+                "publishers": self._publishers(),
+                "spec": None if self.spec is None else self.spec.describe()}
 
     def _publishers(self) -> int:
         try:
@@ -173,3 +181,31 @@ class RosApp:
         for s in self._subs:
             s.unregister()
         self._rospy.signal_shutdown("rrbot view done")
+
+
+class _Spec:
+    """An experiment's bands and reference, for live samples (``--ros --experiment``)."""
+
+    def __init__(self, exp_id: str) -> None:
+        from ..experiments.base import resolve
+        from ..experiments.registry import get
+        from .trace import bands
+
+        self.exp = get(exp_id)
+        if self.exp.kind == "passive":
+            raise OptionError(f"{exp_id} has no spec to draw (passive motion); give a "
+                              "regulation or tracking experiment, e.g. a2-lqr or a4-fl")
+        self.bands = bands(self.exp.id, {})
+        self._ref = resolve(self.exp.reference)
+
+    def reference_deg(self, t: float) -> tuple[list[float], list[float]]:
+        """(q_d, q̇_d) at sim time ``t`` in degrees and deg/s (regulation: upright, at rest)."""
+        if self._ref is None:
+            return [0.0, 0.0], [0.0, 0.0]
+        q_d, dq_d, _ = self._ref(t)
+        return [math.degrees(float(v)) for v in q_d], [math.degrees(float(v)) for v in dq_d]
+
+    def describe(self) -> dict:
+        """JSON for the page: id, title, kind, bands."""
+        return {"experiment": self.exp.id, "title": self.exp.title, "kind": self.exp.kind,
+                "bands": self.bands}

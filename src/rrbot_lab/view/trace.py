@@ -20,7 +20,7 @@ from ..errors import RRBotError
 from ..experiments.registry import get
 from ..sim import metrics
 
-__all__ = ["MAX_POINTS", "from_files", "from_outcome", "trace"]
+__all__ = ["MAX_POINTS", "bands", "from_files", "from_outcome", "trace"]
 
 #: at most this many samples per run go to the page (every k-th sample beyond)
 MAX_POINTS = 3000
@@ -34,7 +34,7 @@ def _plain(a: np.ndarray) -> list[list[float]]:
     return [[round(float(v), 5) for v in col] for col in np.asarray(a, float).T]
 
 
-def _bands(exp_id: str, report: dict) -> dict:
+def bands(exp_id: str, report: dict) -> dict:
     """Convergence band (deg, deg/s) around the reference and the torque limits (N·m)."""
     exp = get(exp_id)
     if exp.kind == "passive":
@@ -94,7 +94,7 @@ def trace(t: np.ndarray, x: np.ndarray, u: np.ndarray, report: dict, *,
         "q": _deg(x[idx, :2]), "dq": _deg(x[idx, 2:]), "tau": _plain(u[idx]),
         "qd": None if q_d is None else _deg(np.asarray(q_d)[idx]),
         "dqd": None if dq_d is None else _deg(np.asarray(dq_d)[idx]),
-        "bands": _bands(exp_id, report),
+        "bands": bands(exp_id, report),
         "status": report.get("status"), "passed": report.get("passed"),
         "met_expectation": report.get("met_expectation"),
         "expected_to_pass": report.get("expected_to_pass"),

@@ -155,16 +155,21 @@ function drawLiveFrame(now) {
   if (!L || !L.t.length) return;
   const n = L.t.length - 1;
   const q = [L.q[0][n], L.q[1][n]];
-  view.setPose(q, null);
+  const spec = state.session.spec;
+  view.setPose(q, spec ? [L.qd[0][n], L.qd[1][n]] : null);
   hooks.pose = q; hooks.t = L.t[n];
   $("time").textContent = `t = ${L.t[n].toFixed(2)} s (sim time)`;
   if (now - state.lastPlot >= 40) {
     state.lastPlot = now;
     const xRange = [Math.max(L.t[0], L.t[n] - state.liveWindow), Math.max(L.t[n], L.t[0] + 1)];
     const s = (key) => [{ t: L.t, y: L[key] }];
-    plots.q.draw({ series: s("q"), xRange });
-    plots.dq.draw({ series: s("dq"), xRange });
-    plots.tau.draw({ series: s("tau"), xRange });
+    const b = spec ? spec.bands : {};
+    const band = (mid, tol) => (spec && tol != null) ? {
+      t: L.t, mid, lo: mid.map((m) => m.map((v) => v - tol)), hi: mid.map((m) => m.map((v) => v + tol)),
+    } : null;
+    plots.q.draw({ series: s("q"), bands: band(L.qd, b.q_deg), xRange });
+    plots.dq.draw({ series: s("dq"), bands: band(L.dqd, b.dq_deg_s), xRange });
+    plots.tau.draw({ series: s("tau"), limits: spec ? b.tau : null, xRange });
     hooks.plotPoints = plots.q.points + plots.dq.points + plots.tau.points;
   }
 }
@@ -196,19 +201,21 @@ function onLive(smp) {
   let L = state.live;
   if (!L || (L.t.length && smp.t < L.t[L.t.length - 1] - 1e-9)) {
     // first sample, or the simulation was reset (time went back): start afresh
-    L = state.live = { t: [], q: [[], []], dq: [[], []], tau: [[], []], pending: [] };
+    L = state.live = { t: [], q: [[], []], dq: [[], []], tau: [[], []], qd: [[], []], dqd: [[], []], pending: [] };
   }
   L.t.push(smp.t);
   for (const j of [0, 1]) {
     L.q[j].push(smp.q[j]);
     L.dq[j].push(smp.dq ? smp.dq[j] : null);
     L.tau[j].push(smp.tau ? smp.tau[j] : null);
+    L.qd[j].push(smp.qd ? smp.qd[j] : 0);
+    L.dqd[j].push(smp.dqd ? smp.dqd[j] : 0);
   }
   const keep = 3000;
   if (L.t.length > keep + 500) {
     const cut = L.t.length - keep;
     L.t.splice(0, cut);
-    for (const k of ["q", "dq", "tau"]) for (const j of [0, 1]) L[k][j].splice(0, cut);
+    for (const k of ["q", "dq", "tau", "qd", "dqd"]) for (const j of [0, 1]) L[k][j].splice(0, cut);
   }
   L.pending.push(smp);
   hooks.liveSamples++;
@@ -309,7 +316,7 @@ async function main() {
   state.session = session;
   state.speed = session.speed || 1;
   $("speed").value = String(state.speed);
-  $("mode").textContent = { run: "run", replay: `replay of ${session.folder}`, ros: `ROS live (${session.master})` }[session.mode];
+  $("mode").textContent = { run: "run", replay: `replay of ${session.folder}`, ros: `ROS live (${session.master})` + (session.spec ? `, spec of ${session.spec.experiment}` : "") }[session.mode];
   view = new RobotView($("scene"), session.scene);
   hooks.linkOrigin = (name) => view.linkOrigin(name);
   view.controls.addEventListener("change", () => { state.dirty = true; });
