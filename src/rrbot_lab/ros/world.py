@@ -208,10 +208,24 @@ class GazeboWorld:
         self.jobs: list[_WrenchJob] = []
         self._wrench_bodies: set[int] = set()
         self._seq: dict[str, int] = {}
+        # published only while subscribed, as the plugin's connect/disconnect callbacks do;
+        # the listeners keep the counts, so a step with nobody listening costs one lookup
+        self._listening = {"links": 0, "models": 0}
         self.pub_links = rospy.Publisher(f"{prefix}/link_states", self.msg.LinkStates,
-                                         queue_size=10, tcp_nodelay=True)
+                                         queue_size=10, tcp_nodelay=True,
+                                         subscriber_listener=self._listener("links"))
         self.pub_models = rospy.Publisher(f"{prefix}/model_states", self.msg.ModelStates,
-                                          queue_size=10, tcp_nodelay=True)
+                                          queue_size=10, tcp_nodelay=True,
+                                          subscriber_listener=self._listener("models"))
+        self._links_msg = self.msg.LinkStates(name=[f"{mo}::{li}" for mo, li, _ in LINKS])
+        self._models_msg = self.msg.ModelStates(name=list(MODELS))
+        for msg, n in ((self._links_msg, len(LINKS)), (self._models_msg, len(MODELS))):
+            from geometry_msgs.msg import Pose as PoseMsg
+            from geometry_msgs.msg import Twist
+
+            msg.pose = [PoseMsg() for _ in range(n)]
+            msg.twist = [Twist() for _ in range(n)]
+        self._vel = np.zeros(6)
         s, S = self.srv, rospy.Service
         self._srvs = [
             S(f"{prefix}/get_model_state", s.GetModelState, self._get_model_state),
@@ -273,16 +287,57 @@ class GazeboWorld:
         return self._link(*ref)
 
     # ----- publishing ---------------------------------------------------------------------
+    def _listener(self, key: str):
+        import rospy
+
+        world = self
+
+        class _Count(rospy.SubscribeListener):
+            def peer_subscribe(self, topic_name, topic_publish, peer_publish):
+                world._listening[key] += 1
+
+            def peer_unsubscribe(self, topic_name, num_peers):
+                world._listening[key] = num_peers
+
+        return _Count()
+
     def tick(self, k: int) -> None:
         """Publish link and model states on the grid, to subscribers only (as Gazebo)."""
         if self.steps is None or k % self.steps:
             return
-        links = self.pub_links.get_num_connections() > 0
-        models = self.pub_models.get_num_connections() > 0
-        if links:
-            self.pub_links.publish(self.link_states_msg())
-        if models:
-            self.pub_models.publish(self.model_states_msg())
+        listening = self._listening
+        if listening["links"] > 0:
+            self.pub_links.publish(self._fill_links())
+        if listening["models"] > 0:
+            self.pub_models.publish(self._fill_models())
+
+    def _fill_links(self):
+        """The LinkStates message, its fields rewritten in place (rospy serializes on publish)."""
+        self._refresh()
+        mj, m, d, res = self._mj, self.robot.model, self.robot.data, self._vel
+        msg = self._links_msg
+        for k, (mo, _, body) in enumerate(LINKS):
+            pose, tw = msg.pose[k], msg.twist[k]
+            if body is None:
+                g = self._ground if mo == GROUND else Pose.identity()
+                p, q, v = g.p.tolist(), g.q.tolist(), [0.0] * 6
+            else:
+                i = self._body[body]
+                p, q = d.xpos[i].tolist(), d.xquat[i].tolist()
+                mj.mj_objectVelocity(m, d, mj.mjtObj.mjOBJ_XBODY, i, res, 0)
+                v = res.tolist()
+            pose.position.x, pose.position.y, pose.position.z = p
+            o = pose.orientation
+            o.w, o.x, o.y, o.z = q
+            tw.angular.x, tw.angular.y, tw.angular.z = v[:3]
+            tw.linear.x, tw.linear.y, tw.linear.z = v[3:]
+        return msg
+
+    def _fill_models(self):
+        msg = self._models_msg
+        for k, name in enumerate(MODELS):
+            self._pose_msg(self._model(name)[0], msg.pose[k])
+        return msg
 
     def link_states_msg(self):
         """The current gazebo_msgs/LinkStates."""
