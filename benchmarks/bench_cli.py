@@ -3,7 +3,9 @@
 Whole processes, as a user starts them, each timed as the median of ``--repeat`` runs
 taken round-robin (so a busy moment on the machine hits every command alike):
 
-* baselines: ``python -c pass`` (the interpreter) and ``python -c "import numpy"``;
+* baselines: ``python -c pass`` (the interpreter), ``import numpy``, ``import numpy,
+  scipy.linalg`` (the floor of an a2-lqr run: its Riccati solver) and ``import
+  matplotlib.pyplot`` (what drawing figures costs before the first line is drawn);
 * ``rrbot --help``, ``rrbot list``, ``rrbot run a2-lqr --help`` (target < 0.2 s);
 * ``rrbot run a2-lqr --json --no-figures`` (target: near the interpreter + NumPy) and
   ``rrbot run a2-lqr --json`` (with its three figures);
@@ -45,6 +47,8 @@ def _commands(out: Path) -> dict[str, list[str]]:
     return {
         "python -c pass": [py, "-c", "pass"],
         "python -c 'import numpy'": [py, "-c", "import numpy"],
+        "python -c 'import numpy, scipy.linalg'": [py, "-c", "import numpy, scipy.linalg"],
+        "python -c 'import matplotlib.pyplot'": [py, "-c", "import matplotlib.pyplot"],
         "rrbot --help": [*rr, "--help"],
         "rrbot list": [*rr, "list"],
         "rrbot run a2-lqr --help": [*rr, "run", "a2-lqr", "--help"],
@@ -56,30 +60,49 @@ def _commands(out: Path) -> dict[str, list[str]]:
     }
 
 
-def _time(cmd: list[str], env: dict) -> float:
+def _time(cmd: list[str], env: dict, *, keep: dict | None = None) -> float:
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                       text=True)
+    p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE if keep is not None else
+                       subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
     if p.returncode != 0:
         raise SystemExit(f"bench_cli: {' '.join(cmd)} failed ({p.returncode}): "
                          f"{p.stderr.strip().splitlines()[-1:]}")
+    if keep is not None:
+        keep[" ".join(cmd)] = p.stdout
     return wall
 
 
-def processes(repeat: int) -> dict[str, float]:
-    """Median wall time (s) of each command as a whole process."""
+def _same_work(cmds: dict[str, list[str]], out: dict[str, str]) -> str:
+    """Both sides designed the same K and saw the same peak torques (the peer prints them)."""
+    import json
+    import re
+
+    ours = json.loads(out[" ".join(cmds["rrbot run a2-lqr --json"])])
+    peer = out[" ".join(cmds["peer (python-control + SciPy)"])]
+    k_peer = json.loads(re.search(r"K = (\[\[.*?\]\])", peer).group(1))
+    tau_peer = json.loads(re.search(r"max\|tau\| = (\[.*?\])", peer).group(1))
+    dk = max(abs(a - b) for ra, rb in zip(ours["design"]["K"], k_peer) for a, b in zip(ra, rb))
+    dt = max(abs(a - b) for a, b in zip(ours["max_abs_tau"], tau_peer))
+    return (f"same work: |K_rrbot - K_peer| <= {dk:.1e} (peer prints 3 decimals), "
+            f"max|tau| differ by {dt:.3f} N·m (peer prints 2 decimals)")
+
+
+def processes(repeat: int) -> tuple[dict[str, float], str]:
+    """Median wall time (s) of each command as a whole process, and the same-work check."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env.setdefault("MPLBACKEND", "Agg")
     with tempfile.TemporaryDirectory() as tmp:
         cmds = _commands(Path(tmp))
+        outputs: dict[str, str] = {}
         for cmd in cmds.values():  # untimed: bytecode and generated-model caches written
-            _time(cmd, env)
+            _time(cmd, env, keep=outputs)
+        same = _same_work(cmds, outputs)
         times: dict[str, list[float]] = {k: [] for k in cmds}
         for _ in range(repeat):
             for name, cmd in cmds.items():
                 times[name].append(_time(cmd, env))
-    return {k: statistics.median(v) for k, v in times.items()}
+    return {k: statistics.median(v) for k, v in times.items()}, same
 
 
 _WARM = r"""
@@ -120,7 +143,7 @@ def main() -> None:
                     help="experiments for the warm in-process runs")
     args = ap.parse_args()
 
-    t = processes(args.repeat)
+    t, same = processes(args.repeat)
     base, numpy = t["python -c pass"], t["python -c 'import numpy'"]
     print(f"whole processes, median of {args.repeat} (s; x = multiple of `python -c pass`):")
     for name, s in t.items():
@@ -128,10 +151,13 @@ def main() -> None:
     for name in ("rrbot --help", "rrbot list", "rrbot run a2-lqr --help"):
         print(f"  {name:<40} target < 0.2 s: {'met' if t[name] < 0.2 else 'MISSED'}")
     nofig = t["rrbot run a2-lqr --json --no-figures"]
-    print(f"  --no-figures run above the interpreter + NumPy: {nofig - numpy:.3f} s")
+    floor = t["python -c 'import numpy, scipy.linalg'"]
+    print(f"  --no-figures run above the interpreter + NumPy: {nofig - numpy:.3f} s "
+          f"(above NumPy + scipy.linalg: {nofig - floor:.3f} s)")
     peer, ours = t["peer (python-control + SciPy)"], t["rrbot run a2-lqr --json"]
     print(f"  peer / rrbot run a2-lqr --json = {peer / ours:.2f}   target >= 2: "
           f"{'met' if peer / ours >= 2 else 'MISSED'}")
+    print(f"  {same}")
 
     w = warm(args.warm)
     imp = w.pop("import_s")
