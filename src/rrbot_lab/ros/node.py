@@ -18,7 +18,18 @@ two ``JointEffortController`` in namespace ``/rrbot``):
 ``/gazebo/pause_physics`` …``unpause_physics``  std_srvs/Empty
 ``/gazebo/reset_simulation``, ``reset_world``  std_srvs/Empty
 ``/use_sim_time``, ``/robot_description``      parameters (true; the URDF text)
+``/gazebo/link_states``, ``model_states``      gazebo_msgs/LinkStates, ModelStates
+                                               (1 kHz while subscribed; ros/world.py)
+``/gazebo/get_model_state`` … (10 more)        get/set model and link state, model,
+                                               world and physics properties, body
+                                               wrenches (:mod:`rrbot_lab.ros.world`)
+``/rrbot/controller_manager/*``                ros_control's services; position,
+``/rrbot/joint{1,2}_{position,velocity}_…``    velocity and effort controllers from
+                                               rrbot_control.yaml (``--controllers``;
+                                               :mod:`rrbot_lab.ros.ros_control`)
 =============================================  ====================================
+
+Gazebo's behaviours and their sources: ``docs/ros-world-and-control.md``.
 
 The node starts a master on 127.0.0.1 when none answers at ``ROS_MASTER_URI``
 (:mod:`rrbot_lab.ros.master`), runs at real-time factor 1 unless ``--rtf``
