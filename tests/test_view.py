@@ -193,7 +193,7 @@ def test_run_arm_moves_and_plots_grow(run_page, run_view):
     assert p.js("document.querySelector('#scene canvas').getContext('webgl2') !== null")
     # it plays at real time (speed 1): playback time advances as the wall clock does
     t_a, w_a = p.js("rrbotView.t"), time.monotonic()
-    time.sleep(1.5)
+    time.sleep(2.0)
     t_b, w_b = p.js("rrbotView.t"), time.monotonic()
     assert (t_b - t_a) / (w_b - w_a) == pytest.approx(1.0, abs=0.25)
     # two moments of the run, held with the page's own pause and time scrubber
@@ -397,16 +397,18 @@ def test_ros_live_set_configuration_moves_the_arm(browser, ros, tmp_path):  # no
         assert client.wait(30) == 0, client.stderr()
         assert client.stdout().strip() == "success"
         # ... and the arm starts from there when the physics runs again
+        states.clear()
         press("unpause", "unpause_physics")
         p.wait(f"rrbotView.liveSamples > {n}")
         press("pause", "pause_physics")
         time.sleep(0.5)
-        _, q, *_ = states.snapshot()[-1]
+        got = states.snapshot()
+        np.testing.assert_allclose(np.degrees(got[0][1]), [90.0, 0.0], atol=2.0)
         drawn = p.js("rrbotView.pose")
-        # the page draws what the robot reported last: near (90°, 0), fallen a little under
-        # gravity while the physics ran between the two button presses
-        np.testing.assert_allclose(drawn, np.degrees(q), atol=1e-3)
-        assert 60.0 < drawn[0] < 135.0 and abs(math.remainder(drawn[1], 360)) < 60.0, drawn
+        # the page draws what the robot reported last (it fell under gravity from (90°, 0)
+        # while the physics ran between the two presses; damped, it cannot swing back up)
+        np.testing.assert_allclose(drawn, np.degrees(got[-1][1]), atol=1e-3)
+        assert abs(math.remainder(drawn[0], 360)) > 60.0, drawn
         after = p.shot("#scene")
         assert _changed(before, after) > 500
         p.assert_clean(v.url)
