@@ -26,12 +26,14 @@ __all__ = ["MAX_POINTS", "bands", "from_files", "from_outcome", "trace"]
 MAX_POINTS = 3000
 
 
-def _deg(a: np.ndarray) -> list[list[float]]:
-    return [[round(float(v), 5) for v in col] for col in np.degrees(np.asarray(a, float)).T]
+def _plain(a: np.ndarray) -> list[list[float | None]]:
+    """One list per column, 5 decimals; NaN and ±inf (a diverged run's) as None."""
+    return [[round(float(v), 5) if math.isfinite(v) else None for v in col]
+            for col in np.asarray(a, float).T]
 
 
-def _plain(a: np.ndarray) -> list[list[float]]:
-    return [[round(float(v), 5) for v in col] for col in np.asarray(a, float).T]
+def _deg(a: np.ndarray) -> list[list[float | None]]:
+    return _plain(np.degrees(np.asarray(a, float)))
 
 
 def bands(exp_id: str, report: dict) -> dict:
