@@ -12,6 +12,7 @@ one-line message. :class:`ReplayApp` starts from the runs a folder holds
 from __future__ import annotations
 
 import argparse
+import sys
 import threading
 import traceback
 from typing import Any
@@ -161,8 +162,6 @@ class RunApp:
             self.last_error = error_line(exc)
             if getattr(a, "debug", False):
                 traceback.print_exc()
-            import sys
-
             print(self.last_error, file=sys.stderr, flush=True)
             self.hub.publish("error", {"error": self.last_error})
         finally:
