@@ -113,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
 
             publish_for(1.0)  # warm-up: connection, first frames, JIT
             page.evaluate("rrbotView.latencies = []; rrbotView.recvLatencies = [];"
+                          "rrbotView.cost = {plots: 0, render: 0, n: 0};"
                           "rrbotView._f0 = rrbotView.frames; rrbotView._s0 = rrbotView.liveSamples")
             f_wall = time.perf_counter()
             n0 = n_pub
@@ -121,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
             wall = time.perf_counter() - f_wall
             res = page.evaluate("({lat: rrbotView.latencies, recv: rrbotView.recvLatencies,"
                                 " frames: rrbotView.frames - rrbotView._f0,"
-                                " samples: rrbotView.liveSamples - rrbotView._s0})")
+                                " samples: rrbotView.liveSamples - rrbotView._s0,"
+                                " cost: rrbotView.cost})")
             browser.close()
         lat = np.array(res["lat"]) * 1000.0
         recv = np.array(res["recv"]) * 1000.0
@@ -133,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
             "receive_to_drawn_ms": {"median": float(np.median(recv)),
                                     "p95": float(np.percentile(recv, 95))},
             "frames_per_s": res["frames"] / wall,
+            # the page's own JS per drawn frame: plots (canvas 2D) and three.js's render call
+            "page_ms_per_frame": {k: res["cost"][k] / max(1, res["cost"]["n"])
+                                  for k in ("plots", "render")},
         }
     finally:
         view.terminate()
@@ -149,8 +154,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rrbot view --ros at {a.rate:g} Hz, {a.viewport}, {a.seconds:g} s: published → "
               f"drawn median {L['median']:.1f} ms, p95 {L['p95']:.1f} ms, max {L['max']:.1f} ms "
               f"(view received → drawn median {R['median']:.1f} ms); "
-              f"{out['frames_per_s']:.1f} frames/s; {out['received']}/{out['published']} "
-              f"samples received")
+              f"{out['frames_per_s']:.1f} frames/s (page JS per frame: plots "
+              f"{out['page_ms_per_frame']['plots']:.1f} ms, render "
+              f"{out['page_ms_per_frame']['render']:.1f} ms); "
+              f"{out['received']}/{out['published']} samples received")
     return 0
 
 

@@ -11,6 +11,7 @@ const state = {
 const hooks = window.rrbotView = {
   ready: false, frames: 0, t: 0, runs: 0, error: null, latencies: [], recvLatencies: [],
   liveSamples: 0, pose: null, plotPoints: 0,
+  cost: { plots: 0, render: 0, n: 0 }, // ms spent in this page's own drawing code, summed
 };
 
 async function api(path, body) {
@@ -162,13 +163,19 @@ function drawLiveFrame(now) {
   if (now - state.lastPlot >= 40) {
     state.lastPlot = now;
     const xRange = [Math.max(L.t[0], L.t[n] - state.liveWindow), Math.max(L.t[n], L.t[0] + 1)];
-    const s = (key) => [{ t: L.t, y: L[key] }];
+    // only the window's samples are drawn (the buffer keeps more)
+    const i0 = Math.max(0, sampleAt({ t: L.t }, xRange[0]));
+    const t = L.t.slice(i0);
+    const cut = (key) => L[key].map((col) => col.slice(i0));
+    const s = (key) => [{ t, y: cut(key) }];
     const b = spec ? spec.bands : {};
-    const band = (mid, tol) => (spec && tol != null) ? {
-      t: L.t, mid, lo: mid.map((m) => m.map((v) => v - tol)), hi: mid.map((m) => m.map((v) => v + tol)),
-    } : null;
-    plots.q.draw({ series: s("q"), bands: band(L.qd, b.q_deg), xRange });
-    plots.dq.draw({ series: s("dq"), bands: band(L.dqd, b.dq_deg_s), xRange });
+    const band = (key, tol) => {
+      if (!spec || tol == null) return null;
+      const mid = cut(key);
+      return { t, mid, lo: mid.map((m) => m.map((v) => v - tol)), hi: mid.map((m) => m.map((v) => v + tol)) };
+    };
+    plots.q.draw({ series: s("q"), bands: band("qd", b.q_deg), xRange });
+    plots.dq.draw({ series: s("dq"), bands: band("dqd", b.dq_deg_s), xRange });
     plots.tau.draw({ series: s("tau"), limits: spec ? b.tau : null, xRange });
     hooks.plotPoints = plots.q.points + plots.dq.points + plots.tau.points;
   }
@@ -180,9 +187,13 @@ function frame(now) {
   const live = state.session && state.session.mode === "ros";
   if (!state.dirty) return;
   state.dirty = false;
+  const c0 = performance.now();
   if (live) drawLiveFrame(now); else drawRunFrame(now);
+  const c1 = performance.now();
   view.render();
+  const c2 = performance.now();
   hooks.frames++;
+  hooks.cost.plots += c1 - c0; hooks.cost.render += c2 - c1; hooks.cost.n++;
   if (live && state.live && state.live.pending.length) {
     const wall = Date.now() / 1000;
     for (const smp of state.live.pending) {
