@@ -479,10 +479,12 @@ class _StateFeedbackBatch(ControllerBatch):
         """U (N, 2) = −K [wrap(q), q̇]."""
         e1, e2 = wrap_array(Y[:, 0]), wrap_array(Y[:, 1])
         k = self._k
-        return np.stack([-(k[:, 0, 0] * e1 + k[:, 0, 1] * e2 + k[:, 0, 2] * Y[:, 2]
-                           + k[:, 0, 3] * Y[:, 3]),
-                         -(k[:, 1, 0] * e1 + k[:, 1, 1] * e2 + k[:, 1, 2] * Y[:, 2]
-                           + k[:, 1, 3] * Y[:, 3])], axis=1)
+        U = np.empty((len(Y), 2))
+        U[:, 0] = -(k[:, 0, 0] * e1 + k[:, 0, 1] * e2 + k[:, 0, 2] * Y[:, 2]
+                    + k[:, 0, 3] * Y[:, 3])
+        U[:, 1] = -(k[:, 1, 0] * e1 + k[:, 1, 1] * e2 + k[:, 1, 2] * Y[:, 2]
+                    + k[:, 1, 3] * Y[:, 3])
+        return U
 
 
 # ----- runtime: observer-based output feedback ----------------------------------------------

@@ -120,6 +120,7 @@ class _ModelPlants:
 
         self._p = stack_params([pl.model._p for pl in self.plants])
         self._gen = vectorized_model()
+        self._sub: tuple = (None, None)
         self.x = np.zeros((self.n, 4))
         self.held = np.zeros((self.n, 2))
         self.rerun = np.zeros(self.n, dtype=bool)
@@ -129,9 +130,17 @@ class _ModelPlants:
 
     def accel(self, X: np.ndarray, U: np.ndarray, idx=None) -> tuple[np.ndarray, np.ndarray]:
         """q̈ of robots ``idx`` (default all) from their X (k, 4) and applied U (k, 2)."""
-        p = self._p if idx is None or len(idx) == self.n else take_params(self._p, idx)
+        if idx is None or len(idx) == self.n:
+            p = self._p
+        elif idx is self._sub[0]:  # the integrator passes the same rows until the set changes
+            p = self._sub[1]
+        else:
+            p = take_params(self._p, idx)
+            self._sub = (idx, p)
         a1, a2 = self._gen.accel(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], U[:, 1], p)
-        return np.broadcast_to(a1, (len(X),)), np.broadcast_to(a2, (len(X),))
+        if np.ndim(a1) == 0 or np.ndim(a2) == 0:
+            return np.broadcast_to(a1, (len(X),)), np.broadcast_to(a2, (len(X),))
+        return a1, a2
 
     def mass(self, Q: np.ndarray) -> np.ndarray:
         """M(q) of every robot, (N, 2, 2)."""
@@ -157,8 +166,10 @@ class _ModelPlants:
         o = self.ode
 
         def fun(t, S, idx):
-            a1, a2 = self.accel(S, self.held[idx], idx)
-            return np.stack([S[:, 2], S[:, 3], a1, a2], axis=1), np.zeros(len(idx), dtype=bool)
+            F = np.empty_like(S)
+            F[:, 0:2] = S[:, 2:4]
+            F[:, 2], F[:, 3] = self.accel(S, self.held[idx], idx)
+            return F, np.zeros(len(idx), dtype=bool)
 
         def stop(t, S, idx, ok):
             big = ok & ~np.all(np.abs(S) <= DIVERGENCE_LIMIT, axis=1)
@@ -168,7 +179,7 @@ class _ModelPlants:
 
         self._fun, self._stop = fun, stop
         self._make = lambda: BatchDopri(fun, self.n, 4, o["rtol"], o["atol"], o["max_step"],
-                                        stop=stop)
+                                        stop=stop, hand_off=self.n >= 20)
 
     def true_state(self) -> np.ndarray:
         return self.x.copy()
@@ -372,12 +383,15 @@ def _continuous(plants: _ModelPlants, batch: ControllerBatch, X0, duration, limi
             bad |= ~(np.all(np.abs(U) <= TORQUE_SANITY_LIMIT, axis=1))
         Uc = U if lim is None else np.clip(U, -lim, lim)
         a1, a2 = plants.accel(S, Uc, idx)
-        cols = [S[:, 2], S[:, 3], a1, a2]
+        F = np.empty_like(S)
+        F[:, 0:2] = S[:, 2:4]
+        F[:, 2] = a1
+        F[:, 3] = a2
         if nz:
-            Zd = sub.derivative(t, Y, Z, U, np.stack([a1, a2], axis=1) if needs_acc else None)
-            cols += [Zd[:, j] for j in range(nz)]
-        bad[list(sub.faults)] = True
-        return np.stack(cols, axis=1), bad
+            F[:, 4:] = sub.derivative(t, Y, Z, U, F[:, 2:4] if needs_acc else None)
+        if sub.faults:
+            bad[list(sub.faults)] = True
+        return F, bad
 
     def stop(t, S, idx, ok):
         out = []
@@ -396,7 +410,7 @@ def _continuous(plants: _ModelPlants, batch: ControllerBatch, X0, duration, limi
     n_samples = int(round(duration / sample_dt)) + 1
     t_eval = np.array([i * sample_dt for i in range(n_samples)])
     solver = BatchDopri(fun, N, 4 + nz, ode["rtol"], ode["atol"], ode["max_step"],
-                        t_eval=t_eval, stop=stop)
+                        t_eval=t_eval, stop=stop, hand_off=N >= 20)
     S = np.hstack([X0, Z0])
     imp_t = np.array([d.impulse[0] if d.impulse is not None and d.impulse[0] < duration
                       else np.inf for d in dists])
@@ -411,7 +425,7 @@ def _continuous(plants: _ModelPlants, batch: ControllerBatch, X0, duration, limi
                        np.array([dists[i].impulse[2] for i in idx], dtype=float))
         S[:, :4] = X
         solver.integrate(np.where(kick, imp_t, 0.0), np.full(N, float(duration)), S, kick)
-    rerun |= np.array([s == "fault" for s in solver.status])
+    rerun |= np.array([s in ("fault", "handoff") for s in solver.status])
     # the torques (and signals) at the output times, every robot at once per time
     out = solver.out
     m = len(t_eval)

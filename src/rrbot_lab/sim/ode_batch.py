@@ -49,7 +49,12 @@ class BatchDopri:
     out : ndarray, shape (N, m, n)
         States at the output times; ``k_out[i]`` of them are filled for robot i.
     status : list of (str or None)
-        None while fine, else why robot i stopped (as the single run says it).
+        None while fine, else why robot i stopped (as the single run says it), or
+        ``"handoff"``: with ``hand_off``, once at most a tenth of the robots still
+        integrate, those on course for more than 4 times the steps the others
+        took (and under 90 % of their span) stop, for the caller to finish alone
+        (a NumPy iteration per step of a few robots costs more than their
+        scalar run).
     n_steps, n_rejected, n_evals : ndarray of int, shape (N,)
     """
 
@@ -61,6 +66,7 @@ class BatchDopri:
     max_step: float
     t_eval: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stop: Callable | None = None  # stop(t (k,), Y, idx, ok) -> [(row, reason)]
+    hand_off: bool = False  # stragglers (≤ 10 % of the robots, ≥ 4× the steps) stop
 
     def __post_init__(self) -> None:
         N, n = self.n_robots, self.n_dim
@@ -157,13 +163,31 @@ class BatchDopri:
         if bad.any():
             keep(~bad)
 
+        idx_all = idx.copy()
+        steps0 = self.n_steps.copy()
         fac_min, fac_max, safety = 0.2, 10.0, 0.9
         c2, c3, c4, c5 = _C[1:5]
         (a21,), (a31, a32), (a41, a42, a43), (a51, a52, a53, a54), \
             (a61, a62, a63, a64, a65), (b1, _, b3, b4, b5, b6) = _A[1:]
         e1, _, e3, e4, e5, e6, e7 = _E
         dd1, dd3, dd4, dd5, dd6, dd7 = _D
+        n_all = len(idx)
+        span = np.maximum(tf - t, 0.0)
         while len(idx):
+            if self.hand_off and len(idx) <= n_all // 10 and len(idx) < n_all:
+                # a few robots that need far more steps than the rest: each of their steps
+                # costs a whole NumPy iteration here, so the caller finishes them alone
+                done = np.setdiff1d(idx_all, idx, assume_unique=True)
+                typical = np.median(self.n_steps[done] - steps0[done]) if len(done) else 0
+                frac = 1.0 - (tf - t) / np.maximum(span[np.searchsorted(idx_all, idx)], 1e-300)
+                taken = self.n_steps[idx] - steps0[idx]
+                far = (frac < 0.9) & (taken > 4 * typical * np.maximum(frac, 1e-3))
+                if far.any():
+                    for r in np.flatnonzero(far).tolist():
+                        self._fail(int(idx[r]), "handoff")
+                    keep(~far)
+                    if not len(idx):
+                        break
             going = t < tf - 1e-12 * np.maximum(1.0, np.abs(tf))
             under = going & ~(h >= 1e-12 * np.maximum(1.0, np.abs(t)))
             for r in np.flatnonzero(under).tolist():
