@@ -464,3 +464,34 @@ def test_sensor_specs_read_rrbot_gazebo_and_bad_files_are_one_line(tmp_path):
     ET.ElementTree(root).write(urdf)
     with pytest.raises(ParamsError, match="has no link 'camera_link' for the camera camera1"):
         SensorScene(urdf, camera=cam)
+
+
+def test_no_camera_no_laser_no_tf_remove_them(graph):
+    """--no-camera --no-laser --no-tf: no such topics, no camera node, no robot_state_publisher."""
+    import xmlrpc.client
+
+    from rrbot_lab.ros.master import free_port, master_online
+
+    uri = f"http://127.0.0.1:{free_port()}"
+    env = dict(graph["env"], ROS_MASTER_URI=uri)
+    sim = Proc([sys.executable, "-m", "rrbot_lab.ros.node", "--no-camera", "--no-laser",
+                "--no-tf", "--rtf", "5"], env=env, log_dir=graph["tmp"], name="bare")
+    try:
+        wait_until(lambda: master_online(uri, timeout=0.2) or not sim.alive(), 30, "own master")
+
+        def state():
+            return xmlrpc.client.ServerProxy(uri).getSystemState("/t")[2]
+
+        wait_until(lambda: not sim.alive() or "/gazebo/reset_world" in
+                   {s for s, _ in state()[2]}, 30, "the simulator's services")
+        assert sim.alive(), sim.stderr()[-800:]
+        pubs = {t: nodes for t, nodes in state()[0]}
+        assert "/rrbot/joint_states" in pubs and "/rosout_agg" in pubs
+        for topic in ("/tf", "/tf_static", "/rrbot/camera1/image_raw",
+                      "/rrbot/camera1/camera_info", "/rrbot/laser/scan"):
+            assert topic not in pubs, topic
+        nodes = {n for ns in pubs.values() for n in ns}
+        assert "/robot_state_publisher" not in nodes and "/gazebo/camera1" not in nodes
+    finally:
+        sim.stop(grace=5.0)
+    assert sim.popen.returncode == 0, sim.stderr()[-800:]

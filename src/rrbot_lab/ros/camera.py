@@ -8,7 +8,9 @@ runs with ``MUJOCO_GL`` and ``PYOPENGL_PLATFORM`` set to a backend of
 :data:`~rrbot_lab.report.video.GL_BACKENDS` (``MUJOCO_GL`` first when it names
 one); when a backend fails to make a renderer the child re-executes itself with
 the next one, and when none works it says so in one line and exits (the rest
-of ``rrbot ros`` carries on without a camera).
+of ``rrbot ros`` carries on without a camera). The process runs at
+niceness +:data:`NICE`: on a busy CPU frames are dropped (stamps stay on the
+schedule) before the simulator falls behind real time.
 
 The simulator decides *when* (the sensor's ``update_rate`` in sim time, see
 :mod:`rrbot_lab.ros.sensors`) and writes ``(stamp, q1, q2)`` records to the
@@ -24,13 +26,16 @@ What gazebo_ros_camera.cpp / gazebo_ros_camera_utils.cpp publish, reproduced:
 * ``sensor_msgs/CameraInfo`` with the same stamp, only alongside an image,
   K/R/P/D from :meth:`~rrbot_lab.ros.sensor_specs.CameraSpec.intrinsics`;
 * rendering only while either topic has a subscriber (ImageConnect activates
-  the sensor; without subscribers nothing is published);
+  the sensor; without subscribers nothing is published); MuJoCo and the GL
+  context are set up on the first subscriber, so an unwatched camera costs a
+  sleeping rospy process;
 * ``<noise>``: one Gaussian sample N(mean, stddev) per pixel and frame, added
   to each of its colour channels in [0, 1], clamped, quantized to 8 bits.
   The samples come from a bank of seeded normals read at a random offset each
-  frame (Gazebo's GaussianNoise shader likewise hashes pixel coordinates with
-  random per-frame offsets); drawing 640 000 fresh normals per frame would
-  cost more than the rendering.
+  frame (Gazebo's camera noise is likewise a shader pass fed three random
+  offsets per render: gazebo-classic ``gazebo/sensors/GaussianNoiseModel.cc``,
+  GaussianNoiseCompositorListener); drawing 640 000 fresh normals per frame
+  would cost about as much as the rendering.
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ __all__ = ["CameraProcess", "RECORD", "camera_info_message", "main"]
 
 #: one pose record on the child's stdin: sim time s, q1 rad, q2 rad (little-endian doubles)
 RECORD = struct.Struct("<3d")
+#: niceness added to the camera process (rendering yields to the simulator on a busy CPU)
+NICE = 5
 _EXIT_NO_GL = 3
 
 
@@ -137,31 +144,34 @@ def camera_info_message(spec, stamp):
 
 # ----- the child ----------------------------------------------------------------------------
 class _Noise:
-    """Per-pixel Gaussian noise in 8-bit units from a seeded bank, at a random offset per frame."""
+    """Per-pixel Gaussian noise in 8-bit units from a seeded bank, at a random offset per frame.
+
+    The bank holds each pixel's sample three times (one per channel, contiguous),
+    so a frame is one add, one clip and one cast over flat arrays (~2 ms at 800×800).
+    """
 
     def __init__(self, spec, seed: int | None) -> None:
         import numpy as np
 
         self._np = np
         self.rng = np.random.default_rng(seed)
-        self.shape = (spec.height, spec.width, 1)
-        n = spec.height * spec.width
+        self.shape = (spec.height, spec.width, 3)
+        self.n = spec.height * spec.width
         self.on = spec.noise_std > 0 or spec.noise_mean != 0
         if self.on:
-            z = self.rng.normal(spec.noise_mean, spec.noise_std, 2 * n).astype(np.float32)
-            self.bank = np.rint(z * 255.0).astype(np.int16)
-        self.n = n
+            z = self.rng.normal(spec.noise_mean, spec.noise_std, 2 * self.n)
+            self.bank = np.repeat(np.rint(z * 255.0).astype(np.int16), 3)
+            self.buf = np.empty(3 * self.n, dtype=np.int16)
 
     def apply(self, img):
+        """``img`` (height, width, 3) uint8 plus this frame's noise, clamped to 0…255."""
         if not self.on:
             return img
         np = self._np
-        k = int(self.rng.integers(0, self.n))
-        noise = self.bank[k:k + self.n].reshape(self.shape)
-        out = img.astype(np.int16)
-        out += noise
-        np.clip(out, 0, 255, out=out)
-        return out.astype(np.uint8)
+        k = 3 * int(self.rng.integers(0, self.n))
+        np.add(img.reshape(-1), self.bank[k:k + 3 * self.n], out=self.buf, dtype=np.int16)
+        np.clip(self.buf, 0, 255, out=self.buf)
+        return self.buf.astype(np.uint8).reshape(self.shape)
 
 
 class _Render:
@@ -271,6 +281,10 @@ def main(argv: list[str] | None = None) -> int:
     from .sensor_specs import camera_spec
 
     die_with_parent()
+    try:
+        os.nice(NICE)  # the physics loop wins the CPU: frames drop before real time does
+    except OSError:
+        pass
     argv = sys.argv[1:] if argv is None else argv
     job = json.loads(Path(argv[0]).read_text())
     spec = camera_spec(job["gazebo"])
