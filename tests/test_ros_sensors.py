@@ -17,7 +17,8 @@ efforts) and records what the sensors publish; the tests compare that with
   URDF's collision boxes and the ground plane for the laser.
 
 The sensor numbers (rates, resolution, noise …) are read here from
-``docs/reference/rrbot/rrbot.gazebo`` (the upstream file) with ElementTree.
+``docs/reference/rrbot/rrbot.gazebo`` (the upstream file) with ElementTree;
+what the Gazebo plugins make of them is ``docs/references.md#rrbot-sensors``.
 """
 
 from __future__ import annotations
@@ -122,13 +123,14 @@ def collision_boxes(q) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
     return out
 
 
-def ray_box(o, d, c, R, h) -> float:
-    """Entry distance of the ray o + t d into a box (inf if missed; slab method)."""
-    ol, dl = R.T @ (o - c), R.T @ d
+def ray_box(o, D, c, R, h) -> np.ndarray:
+    """Entry distances of the rays o + t D[i] into a box (inf where missed; slab method)."""
+    ol, Dl = R.T @ (o - c), D @ R  # origin and directions in the box frame
     with np.errstate(divide="ignore", invalid="ignore"):
-        t1, t2 = (-h - ol) / dl, (h - ol) / dl
-    lo, hi = np.nanmax(np.minimum(t1, t2)), np.nanmin(np.maximum(t1, t2))
-    return float(lo) if lo <= hi and lo >= 0 else math.inf
+        t1, t2 = (-h - ol) / Dl, (h - ol) / Dl
+    lo = np.nanmax(np.minimum(t1, t2), axis=1)
+    hi = np.nanmin(np.maximum(t1, t2), axis=1)
+    return np.where((lo <= hi) & (lo >= 0), lo, np.inf)
 
 
 def expected_scan(q, gz: dict) -> np.ndarray:
@@ -144,20 +146,17 @@ def expected_scan(q, gz: dict) -> np.ndarray:
     assert np.linalg.norm(own[3][:2]) < gz["range_min"]  # the housing is within the near clip
     n = int(gz["samples"] * gz["resolution"])
     angles = gz["min_angle"] + np.arange(n) * (gz["max_angle"] - gz["min_angle"]) / (n - 1)
-    out = np.full(n, math.inf)
-    for i, a in enumerate(angles):
-        d = R @ np.array([math.cos(a), math.sin(a), 0.0])
-        best = math.inf
-        for link, c, Rb, h in boxes:
-            if link != "hokuyo_link":
-                best = min(best, ray_box(o, d, c, Rb, h))
-        if d[2] < 0:  # the ground plane
-            t = -o[2] / d[2]
-            x, y = o[0] + t * d[0], o[1] + t * d[1]
-            if abs(x) <= 50 and abs(y) <= 50:
-                best = min(best, t)
-        out[i] = best if gz["range_min"] < best < gz["range_max"] else math.inf
-    return out
+    D = np.stack([np.cos(angles), np.sin(angles), np.zeros(n)], axis=1) @ R.T  # world
+    best = np.full(n, np.inf)
+    for link, c, Rb, h in boxes:
+        if link != "hokuyo_link":
+            best = np.minimum(best, ray_box(o, D, c, Rb, h))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(D[:, 2] < 0, -o[2] / D[:, 2], np.inf)  # the ground plane
+    x, y = o[0] + t * D[:, 0], o[1] + t * D[:, 1]
+    inside = np.isfinite(t) & (np.abs(x) <= 50) & (np.abs(y) <= 50)
+    best = np.minimum(best, np.where(inside, t, np.inf))
+    return np.where((best > gz["range_min"]) & (best < gz["range_max"]), best, np.inf)
 
 
 def gazebo_numbers() -> dict:
