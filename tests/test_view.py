@@ -10,8 +10,9 @@ SwiftShader) driven by Playwright over the DevTools protocol. What is checked:
 * the tuning panel: poles typed in the page give a run whose shown closed-loop
   eigenvalues equal eig(A − BK) computed here from the project's linearization
   (its B checked against DESIGN.md's reference values) and the page's K, and
-  equal the poles asked for (pole placement's closed form); a bad entry shows
-  exactly the line ``rrbot run`` prints for it;
+  equal the poles asked for (pole placement's closed form); LQR weights give the
+  K of SciPy's Riccati solver; a bad entry shows exactly the line ``rrbot run``
+  prints for it;
 * ``rrbot view RESULT_DIR`` replays a run ``rrbot run`` wrote (which prints that
   command): the page's checks equal the JSON's and the last pose the CSV's;
   a folder with two runs gets a picker;
@@ -255,6 +256,36 @@ def test_tuning_poles_show_the_closed_loop_eigenvalues(run_page, run_view):
     assert "-1.0000 + 2.0000j" in text and "-4.0000" in text
     # the new run is overlaid on the previous one
     assert "previous run dashed: a2-lqr on model" in p.page.locator("#overlay-note").inner_text()
+    p.assert_clean(run_view.url)
+
+
+def test_tuning_lqr_weights_give_the_riccati_gain(run_page, run_view):
+    import scipy.linalg as sla
+
+    from rrbot_lab.model.analysis import linearize
+    from rrbot_lab.model.numeric import RobotModel
+    from rrbot_lab.params import get_params
+
+    p = run_page
+    p.wait("rrbotView.runs >= 1")
+    n0 = p.js("rrbotView.runs")
+    p.page.select_option("#tune-exp", "a2-lqr")
+    p.page.fill("#opt-Q", "10,10,1,1")
+    p.page.fill("#opt-R", "1,1")
+    p.page.click("#tune-run")
+    p.wait(f"rrbotView.runs >= {n0 + 1}", timeout=60)
+    K = np.array(json.loads(p.page.get_attribute("#gain", "data-k")))
+    shown = json.loads(p.page.get_attribute("#eigenvalues", "data-eigenvalues"))
+    # K = R⁻¹BᵀP with P from SciPy's continuous algebraic Riccati solver (a second
+    # implementation of the LQR the project designs with)
+    A, B = linearize(RobotModel(get_params("course")))
+    Q, R = np.diag([10.0, 10.0, 1.0, 1.0]), np.eye(2)
+    P = sla.solve_continuous_are(A, B, Q, R)
+    np.testing.assert_allclose(K, np.linalg.solve(R, B.T @ P), rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(
+        np.sort_complex(np.array([complex(a, b) for a, b in shown])),
+        np.sort_complex(np.linalg.eigvals(A - B @ K)), rtol=1e-6, atol=1e-8)
+    assert p.page.locator("#run-label").inner_text().startswith("a2-lqr on model --Q 10,10,1,1")
     p.assert_clean(run_view.url)
 
 
