@@ -87,7 +87,7 @@ export class RobotView {
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0xdfe6ea);
     this.camera = new THREE.PerspectiveCamera(40, 1, 0.05, 100);
-    this.camera.position.set(1.6, 2.6, 4.9);
+    this.camera.position.set(2.0, 2.6, 6.6);  // frames the whole arm (about 4 m tall, 1.9 m reach)
     this.controls = new OrbitControls(this.camera, this.renderer.domElement);
     this.controls.target.set(0, 2.1, 0);
     this.controls.update();
