@@ -804,3 +804,39 @@ def test_hidden_paths_never_cover_what_the_child_needs(tmp_path):
     finally:
         if (ROOT / "alice").is_dir():
             (ROOT / "alice").rmdir()
+
+
+# ----- batches of robots (issue 15 item 4) --------------------------------------------------
+def test_gain_target_grades_as_one_batch_exactly_as_case_by_case():
+    """The a2 gain target's cases run as one batch of robots; each CaseResult (verdict,
+    messages, t_converge, peak torques, visible run) equals the case-by-case run's.
+
+    Source: the batch against the sequential runs it replaces (the physics robot's
+    rollout takes PhysicsRobot's steps, so the grades are identical, not close).
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from rrbot_lab.control.linear import lqr, upward_linearization
+    from rrbot_lab.experiments.registry import get
+    from rrbot_lab.experiments.runner import run_experiment
+    from rrbot_lab.grade.cases import _case_result, _gain_batch, case_seed
+    from rrbot_lab.grade.robots import default_robots
+    from rrbot_lab.params import get_params
+    from rrbot_lab.sim.variation import load_cases
+
+    exp, design = get("a2-lqr"), get_params("course")
+    A, B = upward_linearization(design)
+    K = lqr(A, B, np.diag([10.0, 10, 1, 1]), np.eye(2)).K
+    cases = load_cases(default_robots("a2"))
+    settings = GradeSettings(duration=4.0)
+    got = _gain_batch(exp, design, K, cases, settings)
+    assert len(got) == len(cases) > 1
+    for case, g in zip(cases, got, strict=True):
+        alone = run_experiment(exp, backend="physics", params=design, options={"K": K},
+                               robot=case, duration=4.0, seed=case_seed(exp.id, case.name))
+        want = _case_result(exp, case, alone, None, 0.0)
+        assert dataclasses.replace(g, wall_s=0.0) == want
+        if case.visibility == "visible":
+            assert np.array_equal(g.run["x"], want.run["x"])

@@ -293,6 +293,8 @@ def run_target(host: ControllerHost, target: Target, module: str, cases: list[Ro
             K = _gain(host, target, module)
         except LoadFailure as exc:
             return _failed_all(target, cases, str(exc)), str(exc)
+    if K is not None and len(cases) > 1:  # the project's u = −K x: every robot in one batch
+        return _gain_batch(exp, design, K, cases, settings), None
     out: list[CaseResult] = []
     for case in cases:
         t0 = time.perf_counter()
@@ -312,16 +314,43 @@ def run_target(host: ControllerHost, target: Target, module: str, cases: list[Ro
             options={"K": K} if K is not None else None, robot=case,
             duration=settings.duration, seed=case_seed(exp.id, case.name),
             budget=Budget(wall_s=settings.run_wall_s))
-        rep = outcome.report
         info = ctrl.fault_info if isinstance(ctrl, RemoteController) else None
-        reasons, msg, words = _judge(exp, rep, info)
-        tau = rep.get("max_abs_tau")
-        out.append(CaseResult(
-            experiment=exp.id, case=case.name, visibility=case.visibility, points=case.points,
-            passed=bool(rep["passed"]), reasons=reasons, message=msg, hidden_message=words,
-            t_converge_s=rep.get("t_converge_s"),
-            max_abs_tau=None if tau is None else (float(tau[0]), float(tau[1])),
-            status=str(rep.get("status", "")), wall_s=time.perf_counter() - t0,
-            run=_run_data(outcome.result, exp) if case.visibility == "visible" else None))
+        out.append(_case_result(exp, case, outcome, info, time.perf_counter() - t0))
     return out, None
+
+
+def _case_result(exp, case: RobotCase, outcome, info: dict | None, wall_s: float
+                 ) -> CaseResult:
+    """A finished run's CaseResult (its verdict, both messages, the visible run's data)."""
+    rep = outcome.report
+    reasons, msg, words = _judge(exp, rep, info)
+    tau = rep.get("max_abs_tau")
+    return CaseResult(
+        experiment=exp.id, case=case.name, visibility=case.visibility, points=case.points,
+        passed=bool(rep["passed"]), reasons=reasons, message=msg, hidden_message=words,
+        t_converge_s=rep.get("t_converge_s"),
+        max_abs_tau=None if tau is None else (float(tau[0]), float(tau[1])),
+        status=str(rep.get("status", "")), wall_s=wall_s,
+        run=_run_data(outcome.result, exp) if case.visibility == "visible" else None)
+
+
+def _gain_batch(exp, design, K: np.ndarray, cases: list[RobotCase],
+                settings: GradeSettings) -> list[CaseResult]:
+    """Every case of a gain target as one batch of robots (:mod:`rrbot_lab.sim.batch`).
+
+    The runs are the ones :func:`run_target` makes case by case (the same
+    controller, robots, seeds; on the physics robot bit for bit the same), so
+    the grades are too; the wall budget is the cases' together and each case's
+    ``wall_s`` its share of the batch.
+    """
+    from ..experiments.runner import run_experiments
+    from ..sim.core import Budget
+
+    t0 = time.perf_counter()
+    outcomes = run_experiments(exp, [(c, case_seed(exp.id, c.name)) for c in cases],
+                               backend="physics", params=design, options={"K": K},
+                               duration=settings.duration,
+                               budget=Budget(wall_s=settings.run_wall_s * len(cases)))
+    share = (time.perf_counter() - t0) / len(cases)
+    return [_case_result(exp, c, o, None, share) for c, o in zip(cases, outcomes, strict=True)]
 

@@ -395,10 +395,14 @@ def _continuous(plants: _ModelPlants, batch: ControllerBatch, X0, duration, limi
 
     def stop(t, S, idx, ok):
         out = []
-        big = ok & ~np.all(np.abs(S[:, :4]) <= DIVERGENCE_LIMIT, axis=1)
+        top = np.abs(S[:, :4]).max()
+        big = ok & ~np.all(np.abs(S[:, :4]) <= DIVERGENCE_LIMIT, axis=1) \
+            if not top <= DIVERGENCE_LIMIT else np.zeros(len(idx), dtype=bool)
         for r in np.flatnonzero(big).tolist():
             out.append((r, f"diverged at t={t[r]:.3f} s (|state| > {DIVERGENCE_LIMIT:g})"))
-        over = ok & (solver.n_evals[idx] >= budget.max_evals)
+        evals = solver.n_evals[idx]
+        over = ok & (evals >= budget.max_evals) if evals.max() >= budget.max_evals else \
+            np.zeros(len(idx), dtype=bool)
         wall = time.perf_counter() - wall0
         if wall > budget.wall_s:
             over = ok
