@@ -16,6 +16,7 @@ Then in one process (item 5, the warm mode of :mod:`rrbot_lab.session`): the fir
 the second run of each chosen experiment, and its pure simulation time (the backend's
 ``simulate`` alone, the controller already built); target: second run < 50 ms + simulation.
 
+Wall and CPU (user + system) time are both shown: on a shared machine CPU time is the steadier.
 Children run without ``PYTHONDONTWRITEBYTECODE`` (a user's Python keeps its bytecode cache);
 one untimed run of every command comes first (caches warm: bytecode, generated model).
 Usage: ``python benchmarks/bench_cli.py [--repeat 7] [--warm a2-lqr,a4-fl]``.
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -60,17 +62,23 @@ def _commands(out: Path) -> dict[str, list[str]]:
     }
 
 
-def _time(cmd: list[str], env: dict, *, keep: dict | None = None) -> float:
-    t0 = time.perf_counter()
+def _cpu_children() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _time(cmd: list[str], env: dict, *, keep: dict | None = None) -> tuple[float, float]:
+    """(wall s, CPU s: user + system) of one whole process (children run one at a time)."""
+    c0, t0 = _cpu_children(), time.perf_counter()
     p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE if keep is not None else
                        subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _cpu_children() - c0
     if p.returncode != 0:
         raise SystemExit(f"bench_cli: {' '.join(cmd)} failed ({p.returncode}): "
                          f"{p.stderr.strip().splitlines()[-1:]}")
     if keep is not None:
         keep[" ".join(cmd)] = p.stdout
-    return wall
+    return wall, cpu
 
 
 def _same_work(cmds: dict[str, list[str]], out: dict[str, str]) -> str:
@@ -88,21 +96,23 @@ def _same_work(cmds: dict[str, list[str]], out: dict[str, str]) -> str:
             f"max|tau| differ by {dt:.3f} N·m (peer prints 2 decimals)")
 
 
-def processes(repeat: int) -> tuple[dict[str, float], str]:
-    """Median wall time (s) of each command as a whole process, and the same-work check."""
+def processes(repeat: int) -> tuple[dict[str, tuple[float, float]], str]:
+    """Median (wall, CPU) s of each command as a whole process, and the same-work check."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env.setdefault("MPLBACKEND", "Agg")
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")  # as rrbot sets it: no BLAS threads for the peer
     with tempfile.TemporaryDirectory() as tmp:
         cmds = _commands(Path(tmp))
         outputs: dict[str, str] = {}
         for cmd in cmds.values():  # untimed: bytecode and generated-model caches written
             _time(cmd, env, keep=outputs)
         same = _same_work(cmds, outputs)
-        times: dict[str, list[float]] = {k: [] for k in cmds}
+        times: dict[str, list[tuple[float, float]]] = {k: [] for k in cmds}
         for _ in range(repeat):
             for name, cmd in cmds.items():
                 times[name].append(_time(cmd, env))
-    return {k: statistics.median(v) for k, v in times.items()}, same
+    return {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
+            for k, v in times.items()}, same
 
 
 _WARM = r"""
@@ -143,20 +153,26 @@ def main() -> None:
                     help="experiments for the warm in-process runs")
     args = ap.parse_args()
 
-    t, same = processes(args.repeat)
-    base, numpy = t["python -c pass"], t["python -c 'import numpy'"]
-    print(f"whole processes, median of {args.repeat} (s; x = multiple of `python -c pass`):")
-    for name, s in t.items():
-        print(f"  {name:<40} {s:6.3f} s  {s / base:6.1f} x")
-    for name in ("rrbot --help", "rrbot list", "rrbot run a2-lqr --help"):
-        print(f"  {name:<40} target < 0.2 s: {'met' if t[name] < 0.2 else 'MISSED'}")
-    nofig = t["rrbot run a2-lqr --json --no-figures"]
-    floor = t["python -c 'import numpy, scipy.linalg'"]
-    print(f"  --no-figures run above the interpreter + NumPy: {nofig - numpy:.3f} s "
-          f"(above NumPy + scipy.linalg: {nofig - floor:.3f} s)")
-    peer, ours = t["peer (python-control + SciPy)"], t["rrbot run a2-lqr --json"]
-    print(f"  peer / rrbot run a2-lqr --json = {peer / ours:.2f}   target >= 2: "
-          f"{'met' if peer / ours >= 2 else 'MISSED'}")
+    both, same = processes(args.repeat)
+    load = os.getloadavg()[0]
+    print(f"whole processes, median of {args.repeat} (load average {load:.1f} on "
+          f"{os.cpu_count()} cores; x = multiple of `python -c pass`):")
+    print(f"  {'':<40} {'wall':>8} {'':>7}   {'CPU':>6}")
+    for name, (w, c) in both.items():
+        print(f"  {name:<40} {w:6.3f} s {w / both['python -c pass'][0]:6.1f} x  "
+              f"{c:6.3f} s {c / both['python -c pass'][1]:6.1f} x")
+    for which, i in (("wall", 0), ("CPU", 1)):
+        t = {k: v[i] for k, v in both.items()}
+        print(f"{which}:")
+        for name in ("rrbot --help", "rrbot list", "rrbot run a2-lqr --help"):
+            print(f"  {name:<40} target < 0.2 s: {'met' if t[name] < 0.2 else 'MISSED'}")
+        nofig, numpy = t["rrbot run a2-lqr --json --no-figures"], t["python -c 'import numpy'"]
+        floor = t["python -c 'import numpy, scipy.linalg'"]
+        print(f"  --no-figures run above the interpreter + NumPy: {nofig - numpy:.3f} s "
+              f"(above NumPy + scipy.linalg: {nofig - floor:.3f} s)")
+        peer, ours = t["peer (python-control + SciPy)"], t["rrbot run a2-lqr --json"]
+        print(f"  peer / rrbot run a2-lqr --json = {peer / ours:.2f}   target >= 2: "
+              f"{'met' if peer / ours >= 2 else 'MISSED'}")
     print(f"  {same}")
 
     w = warm(args.warm)
