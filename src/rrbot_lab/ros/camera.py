@@ -117,15 +117,29 @@ class CameraProcess:
             self.alive = False  # the child exited (it said why on stderr)
 
     def close(self) -> None:
-        """Stop the child (idempotent)."""
+        """Stop the child (idempotent): end of input, then SIGTERM, then SIGKILL.
+
+        Not SIGINT: a Python child still importing would print a KeyboardInterrupt
+        traceback; SIGTERM's default action ends it silently.
+        """
+        import signal
+
         from .procs import stop_process
 
         self.alive = False
         try:
-            self.proc.stdin.close()
+            self.proc.stdin.close()  # the child's loop sees EOF and returns
         except OSError:
             pass
-        stop_process(self.proc, grace=3.0)
+        try:
+            self.proc.wait(timeout=1.0)
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(self.proc.pid, signal.SIGTERM)
+                self.proc.wait(timeout=2.0)
+            except (ProcessLookupError, PermissionError, subprocess.TimeoutExpired):
+                pass
+        stop_process(self.proc, grace=0.0)  # whatever is left in its group
 
 
 def camera_info_message(spec, stamp):
@@ -288,11 +302,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     job = json.loads(Path(argv[0]).read_text())
     spec = camera_spec(job["gazebo"])
-    render = _Render(spec, job) if os.environ.get("RRBOT_CAMERA_EAGER") == "1" else None
-    node = _CameraNode(spec, job, render)
     try:
+        render = _Render(spec, job) if os.environ.get("RRBOT_CAMERA_EAGER") == "1" else None
+        node = _CameraNode(spec, job, render)
         node.loop(sys.stdin.buffer.fileno())
-    except KeyboardInterrupt:  # stop_process sends SIGINT
+    except KeyboardInterrupt:  # stop_process sends SIGINT, maybe while still starting
         pass
     return 0
 

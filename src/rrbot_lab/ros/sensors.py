@@ -122,19 +122,19 @@ class SensorSuite:
         self._work: Path | None = None
         dt = float(getattr(robot, "timestep", 0.001))
         notes = []
-        cam = las = None
-        try:
-            cam = camera_spec(options.gazebo) if options.camera else None
-            las = laser_spec(options.gazebo) if options.laser else None
-            if cam is not None or las is not None:
-                from .sensor_scene import SensorScene
+        cam = self._spec(camera_spec, options.camera, "camera")
+        las = self._spec(laser_spec, options.laser, "laser")
+        if cam is not None or las is not None:
+            from .sensor_scene import SensorScene
 
+            try:
                 scene = SensorScene(getattr(robot, "urdf", None),
                                     params=getattr(robot, "params", None), camera=cam,
                                     laser=las)
-        except ParamsError as exc:
-            print(f"rrbot ros: note: camera and laser off: {exc}", file=sys.stderr, flush=True)
-            cam = las = None
+            except ParamsError as exc:
+                print(f"rrbot ros: note: camera and laser off: {exc}", file=sys.stderr,
+                      flush=True)
+                cam = las = None
         if las is not None:
             from sensor_msgs.msg import LaserScan
 
@@ -159,8 +159,33 @@ class SensorSuite:
             self.tf_proc = start_robot_state_publisher(quiet=options.quiet)
             if self.tf_proc is not None:
                 notes.append("/tf via robot_state_publisher")
-        if notes:
-            rospy.loginfo("rrbot ros sensors: " + "; ".join(notes))
+        if notes and not options.quiet:
+            print("rrbot ros: sensors: " + "; ".join(notes), file=sys.stderr, flush=True)
+
+    def _spec(self, parse, wanted: bool, what: str):
+        """The sensor's spec, or None (not wanted; or its link is not in the URDF: one note)."""
+        from ..errors import ParamsError
+
+        if not wanted:
+            return None
+        try:
+            spec = parse(self.options.gazebo)
+        except ParamsError as exc:
+            print(f"rrbot ros: note: {what} off: {exc}", file=sys.stderr, flush=True)
+            return None
+        urdf = getattr(self.robot, "urdf", None)
+        if urdf is not None:
+            import xml.etree.ElementTree as ET
+
+            try:
+                links = {el.get("name") for el in ET.parse(urdf).getroot().findall("link")}
+            except (OSError, ET.ParseError):
+                links = {spec.link}
+            if spec.link not in links:
+                print(f"rrbot ros: note: {what} off: URDF {urdf} has no link {spec.link!r}, "
+                      f"which rrbot.gazebo attaches the {what} to", file=sys.stderr, flush=True)
+                return None
+        return spec
 
     def step(self) -> None:
         """Measure what is due at the robot's current sim time (cheap when nothing is)."""
