@@ -1,40 +1,121 @@
-"""Benchmark of the main job (issue 7): wall time of `rrbot lab`, with and without --video.
+"""Benchmark of the main job (issues 7 and 15): wall time of `rrbot lab` and its phases.
 
-Runs the real command in a subprocess (default backends model,physics, all cores)
-and prints the total wall time and each run's own wall time from summary.json.
-Target: the default lab under 60 s on a 2-core machine.
+Runs the real command in a subprocess (default backends model,physics, two
+workers) and prints its wall time, the CPU seconds it and its workers used,
+and its phases from summary.json:
+
+* wall: ``simulate`` (until the last run, the a1 study and the equations are
+  in; figures of finished experiments are drawn meanwhile), ``figures`` (the
+  drawing left after that), ``report`` (summary.json and index.html);
+* busy: worker seconds spent simulating and drawing, wherever they overlapped.
+
+``--baseline REV`` also runs the lab of an earlier commit (its ``src`` exported
+with ``git archive`` into a temporary folder, imported first) in the same
+benchmark run, alternating with the current one, and prints the ratios: the
+figures and CPU seconds of a busy, shared machine move together, the ratios
+much less. Targets (issue 15): the whole lab under 5 s on this 2-core machine,
+the figure phase at least 3× faster. ``--video`` adds a lab with ``--video``.
+
+Usage: ``.venv/bin/python benchmarks/bench_lab.py [--baseline REV] [--repeats N] [--video]``
 """
 
 from __future__ import annotations
 
+import argparse
+import io
 import json
+import os
+import resource
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 
-def lab(*extra: str) -> tuple[float, dict]:
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def lab(*extra: str, src: Path | None = None) -> dict:
+    """One `rrbot lab` in a subprocess: wall and CPU seconds, and its summary.json."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    if src is not None:
+        env["PYTHONPATH"] = str(src)
     with tempfile.TemporaryDirectory() as out:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "rrbot_lab.cli", "lab", "--out", out, "--quiet",
-                        *extra], check=False, capture_output=True)
+        p = subprocess.run([sys.executable, "-m", "rrbot_lab.cli", "lab", "--out", out,
+                            "--quiet", *extra], env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-        return wall, json.loads((Path(out) / "summary.json").read_text())
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        try:
+            summary = json.loads((Path(out) / "summary.json").read_text())
+        except OSError:
+            raise SystemExit(f"rrbot lab wrote no summary.json:\n{p.stderr[-2000:]}") from None
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"wall": wall, "cpu": cpu, "summary": summary}
+
+
+def export(rev: str, into: Path) -> Path:
+    """``src`` of commit ``rev`` (read from git, the work tree untouched) below ``into``."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "src"],
+                          check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(into, filter="data")
+    return into / "src"
+
+
+def show(name: str, runs: list[dict]) -> dict:
+    wall = float(np.median([r["wall"] for r in runs]))
+    cpu = float(np.median([r["cpu"] for r in runs]))
+    phases: dict[str, list[float]] = {}
+    for r in runs:
+        for k, v in r["summary"].get("phase_wall_time_s", {}).items():
+            phases.setdefault(f"wall {k}", []).append(v)
+        for k, v in r["summary"].get("busy_time_s", {}).items():
+            phases.setdefault(f"busy {k}", []).append(v)
+    print(f"{name}: {wall:.2f} s wall, {cpu:.1f} CPU s (median of {len(runs)})")
+    med = {k: float(np.median(v)) for k, v in phases.items()}
+    for k, v in med.items():
+        print(f"  {k:<36} {v:6.2f} s")
+    return {"wall": wall, "cpu": cpu, **med}
 
 
 def main() -> None:
-    wall, summary = lab()
-    print(f"rrbot lab (model,physics): {wall:.1f} s wall   target < 60 s")
-    for phase, t in summary["phase_wall_time_s"].items():
-        print(f"  phase {phase:<28} {t:6.2f} s")
-    for key, t in sorted(summary["run_wall_time_s"].items(), key=lambda kv: -kv[1]):
-        print(f"  {key:<24} {t:6.2f} s")
-    print(f"  sum of run times {sum(summary['run_wall_time_s'].values()):.1f} s over "
-          f"{len(summary['run_wall_time_s'])} runs")
-    wall_v, _ = lab("--video")
-    print(f"rrbot lab --video: {wall_v:.1f} s wall (videos add {wall_v - wall:.1f} s)")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", metavar="REV", help="also run this commit's lab")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--video", action="store_true", help="also time a lab with --video")
+    args = ap.parse_args()
+    lab()  # warm: the model cache, the equations cache, the page cache
+    with tempfile.TemporaryDirectory() as tmp:
+        base_src = export(args.baseline, Path(tmp)) if args.baseline else None
+        if base_src is not None:
+            lab(src=base_src)
+        now, base = [], []
+        for _ in range(args.repeats):
+            now.append(lab())
+            if base_src is not None:
+                base.append(lab(src=base_src))
+    s = show("rrbot lab (model,physics), this tree", now)
+    print(f"  target: under 5 s wall -> {'met' if s['wall'] < 5.0 else 'NOT met'}")
+    runs = now[-1]["summary"]["run_wall_time_s"]
+    print(f"  sum of run times {sum(runs.values()):.1f} s over {len(runs)} runs; slowest: "
+          + ", ".join(f"{k} {v:.2f} s" for k, v in sorted(runs.items(), key=lambda kv: -kv[1])[:3]))
+    if base:
+        b = show(f"rrbot lab at {args.baseline}", base)
+        print(f"ratios (baseline / now): wall ×{b['wall'] / s['wall']:.2f}, "
+              f"CPU ×{b['cpu'] / s['cpu']:.2f}")
+        old_fig = b.get("wall figures_videos")
+        if old_fig is not None:
+            print(f"  figure phase: {old_fig:.2f} s -> {s['wall figures']:.2f} s after the last "
+                  f"run (×{old_fig / max(s['wall figures'], 1e-9):.1f}); drawing "
+                  f"{s['busy figures']:.2f} worker-s, overlapped with the runs")
+    if args.video:
+        v = lab("--video")
+        print(f"rrbot lab --video: {v['wall']:.1f} s wall, {v['cpu']:.1f} CPU s")
 
 
 if __name__ == "__main__":

@@ -48,6 +48,53 @@ def test_lab_exit_status_and_summary(lab):
         assert (out / e / "states.png").is_file()
 
 
+#: every figure `rrbot lab` wrote before issue 15 made drawing faster (listed from that lab)
+LAB_FIGURES = """
+a1-passive/discrepancy a1-passive/energy a1-passive/states
+a2-lqr/eigenvalues a2-lqr/inputs a2-lqr/states a2-place/eigenvalues a2-place/inputs
+a2-place/states a3-observer/eigenvalues a3-observer/estimation a3-observer/inputs
+a3-observer/states a4-fl/errors a4-fl/inputs a4-fl/states a5-nominal/errors a5-nominal/inputs
+a5-nominal/states a5-robust-bl/errors a5-robust-bl/inputs a5-robust-bl/robust_term
+a5-robust-bl/states a5-robust/errors a5-robust/inputs a5-robust/robust_term a5-robust/states
+a6-adaptive/alpha_hat a6-adaptive/errors a6-adaptive/inputs a6-adaptive/states
+a6-nominal/alpha_hat a6-nominal/errors a6-nominal/inputs a6-nominal/states
+compare/a5-model compare/a5-physics compare/a6-alpha_hat-model compare/a6-alpha_hat-physics
+compare/a6-model compare/a6-physics
+""".split()
+
+
+def test_every_figure_is_still_written_and_shown(lab):
+    from PIL import Image
+
+    out, _ = lab
+    written = sorted(str(p.relative_to(out).with_suffix("")) for p in out.rglob("*.png"))
+    assert written == sorted(LAB_FIGURES)
+    html = (out / "index.html").read_text()
+    assert html.count("data:image/png;base64,") == len(LAB_FIGURES)
+    for name in LAB_FIGURES:  # same size as before: 100 dpi, the figures' own sizes
+        with Image.open(out / f"{name}.png") as im:
+            assert im.info.get("dpi", (0, 0))[0] == pytest.approx(100, abs=0.01), name
+            assert im.size[0] in (1000, 1100, 1300, 1400), (name, im.size)
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["phase_wall_time_s"]) == {"simulate", "figures", "report"}
+    assert summary["busy_time_s"]["figures"] > 0 and summary["busy_time_s"]["simulate"] > 0
+
+
+def test_equations_are_rendered_once_then_read_from_the_cache(tmp_path, monkeypatch):
+    from rrbot_lab.report import lab as lab_mod
+
+    monkeypatch.setenv("RRBOT_CACHE_DIR", str(tmp_path))
+    path = lab_mod._equations_cache_path()
+    assert path.parent == tmp_path and not path.exists()
+    first = lab_mod._equations_task()["equations"]
+    assert json.loads(path.read_text()) == first
+    assert {"M", "C", "g", "D", "Y", "alpha", "f", "A_up", "B_up"} <= set(first)
+    assert "cos" in first["M"]["text"] and "cos" in first["M"]["latex"]
+    # the second lab reads what the first wrote (a marked file proves it is not re-derived)
+    path.write_text(json.dumps({**first, "marker": {"text": "cached", "latex": ""}}))
+    assert lab_mod._equations_task()["equations"]["marker"]["text"] == "cached"
+
+
 def test_report_is_self_contained(lab):
     out, _ = lab
     html = (out / "index.html").read_text()

@@ -1,32 +1,144 @@
-"""Write a run's files: CSV, JSON, figures (atomically: nothing half-written survives)."""
+"""Write a run's files: CSV, JSON, figures (atomically: nothing half-written survives).
+
+Figures are rendered by :func:`render_png`, which gives the pixels
+``fig.savefig(path, dpi=dpi, format="png")`` gives, for less work
+(``benchmarks/bench_figures.py`` measures each step against ``savefig``):
+
+* the layout engine (constrained layout) runs once, then the figure is drawn
+  once; ``savefig`` draws it twice (a draw with rendering disabled to trigger
+  the layout, then the real one);
+* while a figure renders, an axis's ticks are computed once per axes position
+  and view interval instead of a dozen times (tight boxes, label placement,
+  spines and the draw each recompute them: :func:`_tick_memo`);
+* the PNG is written as RGB (the figures are opaque: the alpha channel is 255
+  everywhere, so the decoded pixels are the same) at zlib level
+  :data:`PNG_COMPRESS_LEVEL` instead of Pillow's default 6.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import numpy as np
 
 from ..experiments.runner import RunOutcome
 from ..sim.result import atomic_write_text
 from .figures import figures_for
 
-__all__ = ["save_figure", "write_experiment_figures", "write_json", "write_run"]
+__all__ = ["PNG_COMPRESS_LEVEL", "render_png", "save_figure", "write_experiment_figures",
+           "write_json", "write_run"]
+
+#: zlib level of the PNG files: 3 encodes these figures (large flat areas, thin lines)
+#: in about half the time of Pillow's default 6 for files ~5 % larger (bench_figures)
+PNG_COMPRESS_LEVEL = 3
+
+_memo_active = threading.local()
+
+
+@contextlib.contextmanager
+def _tick_memo() -> Iterator[None]:
+    """Within this block (this thread only), ``Axis._update_ticks`` runs once per state.
+
+    Rendering one figure asks each axis for its ticks many times (the layout's tight
+    boxes, the spines' extents, label placement, then the draw), and matplotlib
+    recomputes locator, formatter and tick positions each time. What it returns
+    depends only on the axis's view interval, its axes' position in pixels (the
+    locator's tick count follows the axis length), its scale, locators and
+    formatters: with those as the key, a repeated call returns the ticks the first
+    call computed and positioned. ``tests/test_figures.py`` checks the pixels are
+    those of ``savefig`` for every figure the lab draws.
+    """
+    from matplotlib.axis import Axis
+
+    original = Axis.__dict__.get("_update_ticks")
+    if original is None or getattr(_memo_active, "on", False):  # another matplotlib; nested
+        yield
+        return
+    memo: dict[tuple, list] = {}
+    owner = threading.get_ident()
+
+    def update_ticks(axis):
+        if threading.get_ident() != owner:  # another thread drawing meanwhile: no memo
+            return original(axis)
+        key = (id(axis), *axis.get_view_interval(), *axis.axes.bbox.bounds,
+               axis._scale, axis.major.locator, axis.major.formatter,
+               axis.minor.locator, axis.minor.formatter)
+        ticks = memo.get(key)
+        if ticks is None:
+            ticks = memo[key] = original(axis)
+        return ticks
+
+    _memo_active.on = True
+    Axis._update_ticks = update_ticks
+    try:
+        yield
+    finally:
+        Axis._update_ticks = original
+        _memo_active.on = False
+
+
+def render_png(fig: plt.Figure, *, dpi: float = 100,
+               compress_level: int = PNG_COMPRESS_LEVEL) -> bytes:
+    """The PNG ``fig.savefig(..., dpi=dpi, format="png")`` writes, rendered with less work.
+
+    Parameters
+    ----------
+    fig : Figure
+        Any matplotlib figure (its layout engine, if any, is run once and then
+        switched off: the figure keeps the layout it was drawn with).
+    dpi : float
+        Resolution, dots per inch (the figure's size in pixels is ``figsize * dpi``).
+    compress_level : int
+        zlib level 0-9 of the PNG encoder.
+
+    Returns
+    -------
+    bytes
+        The PNG file.
+    """
+    import io
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    if fig.dpi != dpi:
+        fig.set_dpi(dpi)
+    with _tick_memo():
+        engine = fig.get_layout_engine()
+        if engine is not None and fig.axes:
+            engine.execute(fig)
+            fig.set_layout_engine("none")
+        canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    img = Image.fromarray(rgba[..., :3] if (rgba[..., 3] == 255).all() else rgba)
+    buf = io.BytesIO()
+    img.save(buf, format="png", compress_level=compress_level,
+             dpi=(round(dpi), round(dpi)))
+    return buf.getvalue()
 
 
 def save_figure(fig: plt.Figure, path: str | Path, *, dpi: int = 100) -> Path:
-    """Save ``fig`` as PNG atomically and close it."""
+    """Save ``fig`` as PNG atomically and close it (pixels as ``savefig``'s, see module notes)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=dpi, format="png")
-        os.replace(tmp, path)
+        data = render_png(fig, dpi=dpi)
     finally:
         plt.close(fig)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    finally:
         Path(tmp).unlink(missing_ok=True)
     return path
 

@@ -11,8 +11,10 @@ own through :func:`register_figures`::
 
 from __future__ import annotations
 
+import contextlib
 import importlib
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterator
 
 import matplotlib
 
@@ -22,7 +24,8 @@ import numpy as np
 
 from ..experiments.runner import RunOutcome
 
-__all__ = ["BACKEND_STYLE", "figures_for", "plot_inputs", "plot_states", "register_figures"]
+__all__ = ["BACKEND_STYLE", "decimate", "figures_for", "full_resolution", "line", "plot_inputs",
+           "plot_states", "register_figures", "stairs"]
 
 #: one look per backend, the same in every figure
 BACKEND_STYLE = {
@@ -33,6 +36,13 @@ BACKEND_STYLE = {
 _EXTRA: dict[str, list[Callable]] = {}
 _MODULES = ("figures_passive", "figures_stabilization", "figures_tracking")
 _loaded = False
+#: draw lines decimated to what their pixel width can show (see :func:`decimate`)
+_decimation = {"on": True}
+#: slices per pixel column a decimated line keeps four samples of (see :func:`decimate`)
+SLICES_PER_PIXEL = 2
+#: decimate only lines with more samples than this per pixel column (the result keeps at
+#: most 4 * SLICES_PER_PIXEL = 8: at least a halving)
+DECIMATE_ABOVE = 16
 
 
 def register_figures(*exp_ids: str) -> Callable:
@@ -58,6 +68,90 @@ def style(backend: str) -> dict:
     return BACKEND_STYLE.get(backend, {"color": "k", "ls": "-", "lw": 1.0, "label": backend})
 
 
+def decimate(t: np.ndarray, y: np.ndarray, *, slices: int) -> tuple[np.ndarray, np.ndarray]:
+    """A line's samples thinned to what ``slices`` slices of its time span can show.
+
+    The time span is cut into ``slices`` equal slices; each keeps its first, last,
+    lowest and highest sample, in time order. With slices no wider than half a
+    pixel (the figures use two per pixel column) every column is painted over the
+    same vertical extent as with every sample, and the line enters and leaves it
+    where it did, so nothing visible changes but the antialiasing of the line's
+    edges (``tests/test_figures.py`` measures it). Nothing is dropped when there
+    are at most four samples per slice, when ``t`` is not non-decreasing or when
+    ``y`` is not finite.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times (s), non-decreasing.
+    y : ndarray, shape (N,)
+        Values.
+    slices : int
+        Number of slices of the time span.
+
+    Returns
+    -------
+    t, y : ndarray
+        The kept samples (all of them, or at most ``4 * slices``).
+    """
+    t = np.asarray(t)
+    y = np.asarray(y)
+    n = t.shape[0]
+    if slices < 1 or n <= 4 * slices or y.shape != t.shape:
+        return t, y
+    span = float(t[-1] - t[0])
+    if not (span > 0 and np.all(np.diff(t) >= 0) and np.isfinite(y).all()):
+        return t, y
+    col = np.minimum(((t - t[0]) * (slices / span)).astype(np.int64), slices - 1)
+    starts = np.flatnonzero(np.r_[True, col[1:] != col[:-1]])
+    ends = np.r_[starts[1:], n] - 1
+    order = np.lexsort((y, col))  # by slice, then by value: a slice's min first, max last
+    keep = np.unique(np.concatenate([starts, ends, order[starts], order[ends]]))
+    return t[keep], y[keep]
+
+
+def _columns(ax) -> int:
+    """An upper bound on the width in pixels of ``ax`` (its grid cell, at most the figure)."""
+    fig = ax.get_figure(root=True)
+    width = fig.get_figwidth() * fig.dpi
+    ss = ax.get_subplotspec()
+    if ss is not None:
+        grid = ss.get_gridspec()
+        ratios = np.asarray(grid.get_width_ratios() or [1] * grid.ncols, dtype=float)
+        width *= ratios[ss.colspan].sum() / ratios.sum()
+    return math.ceil(width)
+
+
+def _decimated(ax, t, y) -> tuple[np.ndarray, np.ndarray]:
+    if not _decimation["on"]:
+        return t, y
+    columns = _columns(ax)
+    if np.shape(t)[0] <= DECIMATE_ABOVE * columns:
+        return t, y
+    return decimate(t, y, slices=SLICES_PER_PIXEL * columns)
+
+
+def line(ax, t, y, **kw):
+    """``ax.plot(t, y, **kw)``, a long ``(t, y)`` decimated to the axes' pixel width."""
+    return ax.plot(*_decimated(ax, t, y), **kw)
+
+
+def stairs(ax, t, y, **kw):
+    """``ax.step(t, y, where="post", **kw)``, decimated like :func:`line`."""
+    return ax.step(*_decimated(ax, t, y), where="post", **kw)
+
+
+@contextlib.contextmanager
+def full_resolution() -> Iterator[None]:
+    """Within this block, figures draw every sample (to compare against decimated ones)."""
+    before = _decimation["on"]
+    _decimation["on"] = False
+    try:
+        yield
+    finally:
+        _decimation["on"] = before
+
+
 def plot_states(runs: dict[str, RunOutcome], *, title: str = "") -> plt.Figure:
     """θ1, θ2 (deg) and θ̇1, θ̇2 (deg/s) over time, every backend overlaid, references dashed."""
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, constrained_layout=True)
@@ -67,13 +161,13 @@ def plot_states(runs: dict[str, RunOutcome], *, title: str = "") -> plt.Figure:
         r = run.result
         st = style(backend)
         for i, ax in enumerate(axes.flat):
-            ax.plot(r.t, np.degrees(r.x[:, i]), color=st["color"], ls=st["ls"], lw=st["lw"],
-                    label=st["label"])
+            line(ax, r.t, np.degrees(r.x[:, i]), color=st["color"], ls=st["ls"], lw=st["lw"],
+                 label=st["label"])
         if not ref_drawn and "q_d" in r.signals:
             ref = np.concatenate([r.signals["q_d"], r.signals["dq_d"]], axis=1)
             for i, ax in enumerate(axes.flat):
-                ax.plot(r.t, np.degrees(ref[:, i]), color="k", ls=(0, (4, 3)), lw=1.0,
-                        label="reference")
+                line(ax, r.t, np.degrees(ref[:, i]), color="k", ls=(0, (4, 3)), lw=1.0,
+                     label="reference")
             ref_drawn = True
     for ax, nm in zip(axes.flat, names, strict=True):
         ax.set_ylabel(nm)
@@ -93,8 +187,8 @@ def plot_inputs(runs: dict[str, RunOutcome], *, bounds: tuple[float, float] | No
         r = run.result
         st = style(backend)
         for i, ax in enumerate(axes):
-            ax.step(r.t, r.u[:, i], where="post", color=st["color"], ls=st["ls"], lw=st["lw"],
-                    label=st["label"])
+            stairs(ax, r.t, r.u[:, i], color=st["color"], ls=st["ls"], lw=st["lw"],
+                   label=st["label"])
     for i, ax in enumerate(axes):
         if bounds is not None:
             ax.axhspan(-bounds[i], bounds[i], color="0.85", alpha=0.4, zorder=0,

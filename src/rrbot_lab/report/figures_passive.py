@@ -7,7 +7,7 @@ import numpy as np
 
 from ..model.numeric import RobotModel
 from ..params import get_params
-from .figures import register_figures, style
+from .figures import line, register_figures, style
 
 __all__ = ["energy_figure"]
 
@@ -26,9 +26,9 @@ def energy_figure(exp_id, runs) -> dict[str, plt.Figure]:
         E = RobotModel(get_params(_plant(run))).total_energy(r.x)
         st = style(backend)
         kw = {"color": st["color"], "ls": st["ls"], "lw": st["lw"]}
-        ax.plot(r.t, E, label=f"{st['label']} ({_plant(run)} parameters)", **kw)
-        ax2.plot(r.t, E - E[0], label=f"{st['label']}: max |ΔE| = "
-                 f"{np.max(np.abs(E - E[0])):.2g} J", **kw)
+        line(ax, r.t, E, label=f"{st['label']} ({_plant(run)} parameters)", **kw)
+        line(ax2, r.t, E - E[0], label=f"{st['label']}: max |ΔE| = "
+             f"{np.max(np.abs(E - E[0])):.2g} J", **kw)
     ax.ticklabel_format(useOffset=False)
     lo, hi = ax.get_ylim()
     if hi - lo < 1e-3 * max(abs(hi), 1.0):  # a conserved energy: show a flat line, not noise
@@ -56,11 +56,11 @@ def discrepancy_figure(d: dict) -> plt.Figure:
     colors = plt.cm.viridis(np.linspace(0, 0.85, len(names)))
     for i, ax in enumerate(axes):
         phys = res["physics"]
-        ax.plot(phys.t, np.degrees(phys.q[:, i]), color="#d62728", lw=2.4, alpha=0.6,
-                label="physics robot (MuJoCo, URDF)")
+        line(ax, phys.t, np.degrees(phys.q[:, i]), color="#d62728", lw=2.4, alpha=0.6,
+             label="physics robot (MuJoCo, URDF)")
         for name, c in zip(names, colors, strict=True):
             r = res[name]
-            ax.plot(r.t, np.degrees(r.q[:, i]), color=c, lw=1.0, label=f"model: {name}")
+            line(ax, r.t, np.degrees(r.q[:, i]), color=c, lw=1.0, label=f"model: {name}")
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"θ{i + 1} [deg]")
         ax.grid(alpha=0.3)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..experiments.runner import RunOutcome
 from ..model.numeric import wrap
-from .figures import register_figures, style
+from .figures import line, register_figures, style
 
 __all__ = ["eigenvalue_figure", "estimation_figure"]
 
@@ -102,14 +102,15 @@ def estimation_figure(exp_id: str, runs: dict[str, RunOutcome]) -> dict[str, plt
         xh = np.asarray(xh, dtype=float)
         st = style(backend)
         for j in range(2):
-            axes[j].plot(r.t, np.degrees(r.x[:, 2 + j]), color=st["color"], ls="-",
-                         lw=st["lw"], alpha=0.55, label=f"{st['label']}: true θ̇{j + 1}")
-            axes[j].plot(r.t, np.degrees(xh[:, 2 + j]), color=st["color"], ls=(0, (3, 2)),
-                         lw=st["lw"], label=f"{st['label']}: estimate")
+            line(axes[j], r.t, np.degrees(r.x[:, 2 + j]), color=st["color"], ls="-",
+                 lw=st["lw"], alpha=0.55, label=f"{st['label']}: true θ̇{j + 1}")
+            line(axes[j], r.t, np.degrees(xh[:, 2 + j]), color=st["color"], ls=(0, (3, 2)),
+                 lw=st["lw"], label=f"{st['label']}: estimate")
         e = xh - r.x
         e[:, :2] = wrap(e[:, :2])
-        axes[2].semilogy(r.t, np.maximum(np.linalg.norm(e, axis=1), 1e-16),
-                         color=st["color"], ls=st["ls"], lw=st["lw"], label=st["label"])
+        axes[2].set_yscale("log")
+        line(axes[2], r.t, np.maximum(np.linalg.norm(e, axis=1), 1e-16),
+             color=st["color"], ls=st["ls"], lw=st["lw"], label=st["label"])
     for j in range(2):
         axes[j].set_ylabel(f"θ̇{j + 1} [deg/s]")
     axes[2].set_ylabel("‖x̂ − x‖ (rad, rad/s)")

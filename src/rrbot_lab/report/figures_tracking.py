@@ -25,7 +25,7 @@ from ..experiments.runner import RunOutcome
 from ..params import NOMINAL_INERTIA, NOMINAL_MASS, get_params
 from ..sim.metrics import TRACKING_TOL, chattering, t_converge, tracking_errors
 from ..sim.result import SimResult
-from .figures import register_figures, style
+from .figures import line, register_figures, stairs, style
 
 __all__ = ["EXPERIMENT_STYLE", "alpha_hat_figure", "compare_a5", "compare_a6",
            "robust_term_figure", "tracking_error_figure"]
@@ -77,10 +77,10 @@ def tracking_error_figure(exp_id: str, runs: dict[str, RunOutcome]) -> dict[str,
         lab = f"{st['label']} (t_conv = {tc:.2f} s)" if tc is not None else \
             f"{st['label']} (never converged)"
         for j in range(2):
-            axes[0, j].plot(r.t, np.degrees(e[:, j]), color=st["color"], ls=st["ls"],
-                            lw=st["lw"], label=lab)
-            axes[1, j].plot(r.t, np.degrees(de[:, j]), color=st["color"], ls=st["ls"],
-                            lw=st["lw"], label=lab)
+            line(axes[0, j], r.t, np.degrees(e[:, j]), color=st["color"], ls=st["ls"],
+                 lw=st["lw"], label=lab)
+            line(axes[1, j], r.t, np.degrees(de[:, j]), color=st["color"], ls=st["ls"],
+                 lw=st["lw"], label=lab)
     for i, (ax_row, bound, unit) in enumerate(zip(axes, lim, ("deg", "deg/s"))):
         for j, ax in enumerate(ax_row):
             ax.axhspan(-bound, bound, color="0.85", alpha=0.5, zorder=0)
@@ -113,10 +113,11 @@ def robust_term_figure(exp_id: str, runs: dict[str, RunOutcome]) -> dict[str, pl
         st = style(backend)
         vr = np.asarray(r.signals["v_r"])
         for j in range(2):
-            axes[j].step(r.t, vr[:, j], where="post", color=st["color"], ls=st["ls"],
-                         lw=0.8, label=st["label"])
-        axes[2].semilogy(r.t, np.maximum(np.asarray(r.signals["w_norm"]), 1e-12),
-                         color=st["color"], ls=st["ls"], lw=st["lw"], label=st["label"])
+            stairs(axes[j], r.t, vr[:, j], color=st["color"], ls=st["ls"],
+                   lw=0.8, label=st["label"])
+        axes[2].set_yscale("log")
+        line(axes[2], r.t, np.maximum(np.asarray(r.signals["w_norm"]), 1e-12),
+             color=st["color"], ls=st["ls"], lw=st["lw"], label=st["label"])
         rho, phi = run.design.get("rho"), run.design.get("phi")
     for j in range(2):
         if rho is not None:
@@ -158,8 +159,8 @@ def alpha_hat_figure(exp_id: str, runs: dict[str, RunOutcome]) -> dict[str, plt.
             continue
         st = style(backend)
         for i, ax in enumerate(axes):
-            ax.plot(r.t, np.asarray(ah)[:, i] / alpha[i], color=st["color"], ls=st["ls"],
-                    lw=st["lw"], label=st["label"])
+            line(ax, r.t, np.asarray(ah)[:, i] / alpha[i], color=st["color"], ls=st["ls"],
+                 lw=st["lw"], label=st["label"])
     axes[0].legend(fontsize=7, loc="best")
     return {"alpha_hat": fig}
 
@@ -188,18 +189,18 @@ def _comparison(outcomes: dict[str, dict[str, RunOutcome]], exp_ids: tuple[str, 
             lab = (f"{st['label']}: t_conv {tc:.2f} s" if tc is not None
                    else f"{st['label']}: never converged") + f", TV(u) {chattering(r):.0f} N·m/s"
             for j in range(2):
-                axes[0, j].plot(r.t, np.degrees(r.q[:, j]), color=st["color"], ls=st["ls"],
-                                lw=st["lw"], label=lab)
-                axes[1, j].plot(r.t, np.degrees(r.dq[:, j]), color=st["color"], ls=st["ls"],
-                                lw=st["lw"], label=lab)
-                axes[2, j].step(r.t, r.u[:, j], where="post", color=st["color"], ls=st["ls"],
-                                lw=st["lw"], label=lab)
+                line(axes[0, j], r.t, np.degrees(r.q[:, j]), color=st["color"], ls=st["ls"],
+                     lw=st["lw"], label=lab)
+                line(axes[1, j], r.t, np.degrees(r.dq[:, j]), color=st["color"], ls=st["ls"],
+                     lw=st["lw"], label=lab)
+                stairs(axes[2, j], r.t, r.u[:, j], color=st["color"], ls=st["ls"],
+                       lw=st["lw"], label=lab)
             if not ref_drawn and "q_d" in r.signals:
                 for j in range(2):
-                    axes[0, j].plot(r.t, np.degrees(r.signals["q_d"][:, j]), color="k",
-                                    ls=(0, (4, 3)), lw=1.0, label="reference")
-                    axes[1, j].plot(r.t, np.degrees(r.signals["dq_d"][:, j]), color="k",
-                                    ls=(0, (4, 3)), lw=1.0, label="reference")
+                    line(axes[0, j], r.t, np.degrees(r.signals["q_d"][:, j]), color="k",
+                         ls=(0, (4, 3)), lw=1.0, label="reference")
+                    line(axes[1, j], r.t, np.degrees(r.signals["dq_d"][:, j]), color="k",
+                         ls=(0, (4, 3)), lw=1.0, label="reference")
                 ref_drawn = True
             bounds = run.experiment.torque_bounds
         for j in range(2):
@@ -243,9 +244,9 @@ def compare_a6(outcomes: dict[str, dict[str, RunOutcome]]) -> dict[str, plt.Figu
                 continue
             st = EXPERIMENT_STYLE[e]
             for i, ax in enumerate(axes):
-                ax.plot(other.result.t, np.asarray(other.result.signals["alpha_hat"])[:, i]
-                        / alpha[i], color=st["color"], ls=st["ls"], lw=st["lw"],
-                        label=st["label"])
+                line(ax, other.result.t, np.asarray(other.result.signals["alpha_hat"])[:, i]
+                     / alpha[i], color=st["color"], ls=st["ls"], lw=st["lw"],
+                     label=st["label"])
         axes[0].legend(fontsize=7, loc="best")
         figs[f"alpha_hat-{b}"] = fig
     return figs

@@ -1,10 +1,13 @@
 """``rrbot lab``: every experiment on every chosen backend, in parallel, then the report.
 
-Phase 1 runs each (experiment, backend) pair in a process pool and writes its
+One process pool does everything. Each (experiment, backend) run writes its
 CSV and JSON as soon as it finishes (atomically, so an interrupted lab keeps
-everything already computed). Phase 2 draws each experiment's overlaid
-figures (and videos) in the pool. Phase 3 writes ``summary.json`` and the
-self-contained ``index.html``.
+everything already computed); as soon as an experiment's last run is in, a
+worker draws its overlaid figures (and video), and a comparison's figures
+once its experiments are all in, so drawing overlaps the runs still going.
+The a1 discrepancy study and the symbolic equations (rendered once per
+derivation and SymPy version, then read from the model cache) run beside
+them. Last, ``summary.json`` and the self-contained ``index.html``.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import os
 import sys
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 __all__ = ["COMPARISONS", "run_lab"]
@@ -97,17 +100,37 @@ def _discrepancy_task(out: str) -> dict:
         from .figures_passive import discrepancy_figure
 
         d = passive_discrepancy()
+        t_fig = time.perf_counter()
         fig = save_figure(discrepancy_figure(d), Path(out) / "a1-passive" / "discrepancy.png")
         d = {k: v for k, v in d.items() if k != "results"}
         d["figure"] = str(fig)
-        return {"discrepancy": d, "wall_s": time.perf_counter() - t0, "error": None}
+        t_end = time.perf_counter()
+        return {"discrepancy": d, "wall_s": t_end - t0, "figure_s": t_end - t_fig,
+                "error": None}
     except Exception as exc:
         return {"discrepancy": None, "wall_s": time.perf_counter() - t0,
                 "error": f"{type(exc).__name__}: {exc}"}
 
 
-def _equations_task() -> dict:
-    """Phase 1: the symbolic model rendered for the report (text and LaTeX)."""
+def _equations_cache_path() -> Path:
+    """Where the rendered equations are kept: beside the generated model code.
+
+    Keyed by what determines the text: the derivation (``model/symbolic.py``), this
+    module (which renders it) and SymPy's version (its printers).
+    """
+    import hashlib
+    from importlib.metadata import version
+
+    from ..model import codegen, symbolic
+
+    h = hashlib.sha256(version("sympy").encode())
+    for mod in (symbolic, sys.modules[__name__]):
+        h.update(Path(mod.__file__).read_bytes())
+    return codegen.cache_dir() / f"rrbot_equations_{h.hexdigest()[:16]}.json"
+
+
+def _render_equations() -> dict:
+    """The symbolic model as text (SymPy's pretty printer) and LaTeX, by name."""
     import sympy as sp
 
     from ..model.symbolic import derive
@@ -116,8 +139,27 @@ def _equations_task() -> dict:
     eq = s.equations()
     eq["A_up"], eq["B_up"] = s.linearization()
     tex = s.as_latex()
-    return {"equations": {k: {"text": sp.pretty(v, use_unicode=True, wrap_line=False),
-                              "latex": tex.get(k) or sp.latex(v)} for k, v in eq.items()}}
+    return {k: {"text": sp.pretty(v, use_unicode=True, wrap_line=False),
+                "latex": tex.get(k) or sp.latex(v)} for k, v in eq.items()}
+
+
+def _equations_task() -> dict:
+    """Phase 1: the symbolic model rendered for the report (from the cache when it has it)."""
+    import json
+
+    from ..sim.result import atomic_write_text
+
+    t0 = time.perf_counter()
+    path = _equations_cache_path()
+    try:
+        eq = json.loads(path.read_text())
+    except (OSError, ValueError):
+        eq = _render_equations()
+        try:
+            atomic_write_text(path, json.dumps(eq))
+        except OSError:  # a read-only home: keep working without a cache
+            pass
+    return {"equations": eq, "wall_s": time.perf_counter() - t0}
 
 
 def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 2,
@@ -161,47 +203,75 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
     bar = tqdm(total=total, desc="rrbot lab", unit="task", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
     misses: list[str] = []
+    figures: dict[str, dict] = {}
+    busy = {"simulate": 0.0, "figures": 0.0}
+    t_simulated = t_start
     with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_init_worker) as pool:
-        futs = {pool.submit(_run_task, e, b, str(out)): ("run", e, b) for e, b in tasks}
-        futs[pool.submit(_equations_task)] = ("equations", None, None)
+        # the long single tasks first, then the runs; an experiment's figures are drawn as
+        # soon as its last run is in (and a comparison's once its experiments are), so the
+        # workers draw while other runs still simulate
+        futs: dict = {}
         if "physics" in backends and any(e.id == "a1-passive" for e in exps):
             futs[pool.submit(_discrepancy_task, str(out))] = ("discrepancy", None, None)
         else:
             bar.update(1)
-        for fut in as_completed(futs):
-            kind, e, b = futs[fut]
-            res = fut.result()
-            if kind == "run":
-                runs[e][b] = res
-                bar.set_postfix_str(f"{e} [{b}] {res['wall_s']:.1f} s", refresh=False)
-                if res["error"]:
-                    misses.append(f"{e} on {b}: crashed: {res['error']}")
-            elif kind == "equations":
-                extras["equations"] = res["equations"]
-            else:
-                extras["discrepancy"] = res
-                if res["error"]:  # the a1 study is part of the lab: its failure is a miss
-                    misses.append(f"a1-passive discrepancy study failed: {res['error']}")
-            bar.update(1)
-        t_phase1 = time.perf_counter()
-        # phase 2: figures per experiment, comparisons
-        futs2 = {pool.submit(_figure_task, e.id, runs[e.id], str(out), video): e.id
-                 for e in exps if any(r["report"] for r in runs[e.id].values())}
-        bar.update(len(exps) - len(futs2))
-        for name, grp in COMPARISONS.items():
-            if all(g in runs for g in grp):
-                futs2[pool.submit(_compare_task, name, {g: runs[g] for g in grp},
-                                  str(out))] = f"compare-{name}"
-        figures: dict[str, dict] = {}
-        bar.set_postfix_str("figures" + (" and videos" if video else ""), refresh=True)
-        for fut in as_completed(futs2):
-            key = futs2[fut]
-            try:
-                figures[key] = fut.result()
-            except Exception as exc:  # a broken figure must not lose the lab, but is a miss
-                figures[key] = {"figures": {}, "videos": [], "note": f"figures failed: {exc}"}
-                misses.append(f"{key}: figures failed: {type(exc).__name__}: {exc}")
-            bar.update(1)
+        futs[pool.submit(_equations_task)] = ("equations", None, None)
+        for e, b in tasks:
+            futs[pool.submit(_run_task, e, b, str(out))] = ("run", e, b)
+        pending_compare = {name: grp for name, grp in COMPARISONS.items()
+                           if all(g in runs for g in grp)}
+        n_sim = len(futs)
+
+        def submit_figures(exp_id: str) -> None:
+            if any(r["report"] for r in runs[exp_id].values()):
+                futs[pool.submit(_figure_task, exp_id, runs[exp_id], str(out), video)] = (
+                    "figures", exp_id, None)
+            else:  # every run crashed: nothing to draw
+                bar.update(1)
+            for name, grp in list(pending_compare.items()):
+                if all(len(runs[g]) == len(backends) for g in grp):
+                    del pending_compare[name]
+                    futs[pool.submit(_compare_task, name, {g: runs[g] for g in grp},
+                                     str(out))] = ("figures", f"compare-{name}", None)
+
+        while futs:
+            done, _ = wait(futs, return_when=FIRST_COMPLETED)
+            for fut in done:
+                kind, e, b = futs.pop(fut)
+                if kind == "figures":
+                    try:
+                        res = fut.result()
+                        figures[e] = res
+                        busy["figures"] += res["wall_s"]
+                    except Exception as exc:  # a broken figure must not lose the lab: a miss
+                        figures[e] = {"figures": {}, "videos": [],
+                                      "note": f"figures failed: {exc}"}
+                        misses.append(f"{e}: figures failed: {type(exc).__name__}: {exc}")
+                    bar.update(1)
+                    continue
+                res = fut.result()
+                busy["simulate"] += res["wall_s"] - res.get("figure_s", 0.0)
+                busy["figures"] += res.get("figure_s", 0.0)
+                n_sim -= 1
+                if n_sim == 0:
+                    t_simulated = time.perf_counter()
+                if kind == "run":
+                    runs[e][b] = res
+                    bar.set_postfix_str(f"{e} [{b}] {res['wall_s']:.1f} s", refresh=False)
+                    if res["error"]:
+                        misses.append(f"{e} on {b}: crashed: {res['error']}")
+                    if len(runs[e]) == len(backends):
+                        submit_figures(e)
+                elif kind == "equations":
+                    extras["equations"] = res["equations"]
+                else:
+                    extras["discrepancy"] = res
+                    if res["error"]:  # the a1 study is part of the lab: its failure is a miss
+                        misses.append(f"a1-passive discrepancy study failed: {res['error']}")
+                bar.update(1)
+                if n_sim == 0:
+                    bar.set_postfix_str("figures" + (" and videos" if video else ""),
+                                        refresh=True)
     bar.close()
     t_phase2 = time.perf_counter()
     reports = [r["report"] for e in exps for b in backends
@@ -230,10 +300,14 @@ def run_lab(*, out: Path, backends: list[str], video: bool = False, jobs: int = 
                         extras=extras, summary=summary)
     wall = time.perf_counter() - t_start
     summary["wall_time_s"] = round(wall, 2)
+    # wall time: until the last run (and the a1 study, the equations) was in; then until the
+    # last figure was written (figures drawn meanwhile are in "simulate"); then the report.
+    # busy: worker seconds spent simulating and drawing, wherever they overlapped
     summary["phase_wall_time_s"] = {
-        "runs_equations_discrepancy": round(t_phase1 - t_start, 2),
-        "figures_videos": round(t_phase2 - t_phase1, 2),
+        "simulate": round(t_simulated - t_start, 2),
+        "figures": round(t_phase2 - t_simulated, 2),
         "report": round(wall - (t_phase2 - t_start), 2)}
+    summary["busy_time_s"] = {k: round(v, 2) for k, v in busy.items()}
     write_json(summary, out / "summary.json")
     n_ok = sum(1 for r in reports if r["met_expectation"])
     print(f"rrbot lab: {n_ok}/{len(tasks)} runs met their expectation in {wall:.1f} s; "

@@ -1,0 +1,178 @@
+"""Benchmark of the lab's figure phase (issue 15, item 3): every figure `rrbot lab` draws.
+
+Runs every experiment once on the model and physics backends (and the a1
+discrepancy study), then times drawing and writing all of the lab's figures
+from those finished runs, in this one process, several ways in turn:
+
+* ``savefig``      — the way before issue 15: ``fig.savefig(path, dpi=100)``
+  (constrained layout triggered by a draw with rendering disabled, then the
+  real draw; Pillow's default zlib level 6, RGBA);
+* ``draw once``    — the layout engine run once, then one draw (no disabled draw);
+* ``+ tick memo``  — and each axis's ticks computed once per axes position
+  while the figure renders (artifacts._tick_memo);
+* ``render_png``   — and the PNG written as RGB at zlib level 3 (what the lab does now).
+
+Each figure is built afresh for every way (building is timed on its own) and
+the ways alternate figure by figure, so a busy machine slows them alike;
+times are process CPU seconds (medians over repeats), with wall seconds beside.
+Every way's pixels are checked equal to ``savefig``'s. Target: the figure
+phase at least 3× faster than ``savefig`` at the same content and resolution.
+
+Usage: ``.venv/bin/python benchmarks/bench_figures.py [--repeats N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from PIL import Image
+
+from rrbot_lab.experiments.registry import all_experiments
+from rrbot_lab.experiments.runner import run_experiment
+from rrbot_lab.report import artifacts, figures_tracking
+from rrbot_lab.report.figures import figures_for
+from rrbot_lab.report.figures_passive import discrepancy_figure
+from rrbot_lab.report.lab import COMPARISONS
+from rrbot_lab.sim.discrepancy import passive_discrepancy
+
+DPI = 100
+
+
+def lab_figure_groups() -> dict[str, callable]:
+    """group -> a function building that group's figures afresh ({name: Figure}).
+
+    The groups are what `rrbot lab` draws: each experiment's overlaid figures, the
+    a5 and a6 comparisons and the a1 discrepancy figure.
+    """
+    runs = {e.id: {b: run_experiment(e.id, backend=b) for b in ("model", "physics")}
+            for e in all_experiments()}
+    disc = passive_discrepancy()
+    groups = {e: (lambda e=e: figures_for(e, runs[e])) for e in runs}
+    for comp, grp in COMPARISONS.items():
+        fn = getattr(figures_tracking, f"compare_{comp}")
+        groups[f"compare-{comp}"] = lambda fn=fn, grp=grp: fn({g: runs[g] for g in grp})
+    groups["a1-discrepancy"] = lambda: {"discrepancy": discrepancy_figure(disc)}
+    return groups
+
+
+def _savefig(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=DPI, format="png")
+    return buf.getvalue()
+
+
+def _draw_once(fig, *, memo: bool, rgb_level: int | None) -> bytes:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    ctx = artifacts._tick_memo() if memo else _null()
+    with ctx:
+        engine = fig.get_layout_engine()
+        if engine is not None and fig.axes:
+            engine.execute(fig)
+            fig.set_layout_engine("none")
+        canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    buf = io.BytesIO()
+    if rgb_level is None:
+        Image.fromarray(rgba).save(buf, format="png")
+    else:
+        Image.fromarray(rgba[..., :3]).save(buf, format="png", compress_level=rgb_level)
+    return buf.getvalue()
+
+
+class _null:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+WAYS = {
+    "savefig": _savefig,
+    "draw once": lambda f: _draw_once(f, memo=False, rgb_level=None),
+    "+ tick memo": lambda f: _draw_once(f, memo=True, rgb_level=None),
+    "render_png": lambda f: artifacts.render_png(f, dpi=DPI),
+}
+
+
+def _pixels(png: bytes) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    groups = lab_figure_groups()
+    n_figs = 0
+    print(f"ran every experiment on model and physics and the a1 study in "
+          f"{time.perf_counter() - t0:.1f} s")
+    cpu = {w: [] for w in ["build", *WAYS]}
+    wall = {w: [] for w in ["build", *WAYS]}
+    sizes = dict.fromkeys(WAYS, 0)
+    for rep in range(args.repeats):
+        tot_c = dict.fromkeys(cpu, 0.0)
+        tot_w = dict.fromkeys(cpu, 0.0)
+        for group, make in groups.items():
+            ref: dict[str, np.ndarray] = {}
+            order = list(WAYS) if rep % 2 == 0 else list(WAYS)[::-1]
+            for way in order:
+                c0, w0 = time.process_time(), time.perf_counter()
+                figs = make()
+                c1, w1 = time.process_time(), time.perf_counter()
+                pngs = {name: WAYS[way](fig) for name, fig in figs.items()}
+                c2, w2 = time.process_time(), time.perf_counter()
+                for fig in figs.values():
+                    plt.close(fig)
+                tot_c["build"] += (c1 - c0) / len(WAYS)
+                tot_w["build"] += (w1 - w0) / len(WAYS)
+                tot_c[way] += c2 - c1
+                tot_w[way] += w2 - w1
+                if rep:
+                    continue
+                for name, png in pngs.items():
+                    sizes[way] += len(png)
+                    px = _pixels(png)
+                    if name not in ref:
+                        ref[name] = px
+                        n_figs += 1
+                    elif px.shape != ref[name].shape or np.any(px != ref[name]):
+                        raise SystemExit(f"{group}/{name}: {way} differs from the other "
+                                         "ways' pixels")
+        for k in cpu:
+            cpu[k].append(tot_c[k])
+            wall[k].append(tot_w[k])
+    med = {k: float(np.median(v)) for k, v in cpu.items()}
+    medw = {k: float(np.median(v)) for k, v in wall.items()}
+    print(f"{n_figs} figures, median of {args.repeats}: CPU s (wall s); same pixels in "
+          "every way")
+    print(f"  build the figures (the same in every way) {med['build']:6.2f} "
+          f"({medw['build']:.2f})")
+    prev = None
+    for way in WAYS:
+        step = f"   step ×{med[prev] / med[way]:.2f}" if prev else ""
+        print(f"  {way:<12} render+write {med[way]:6.2f} ({medw[way]:.2f})   "
+              f"×{med['savefig'] / med[way]:.2f} vs savefig{step}   "
+              f"PNG {sizes[way] / 1e6:.2f} MB")
+        prev = way
+    base = med["build"] + med["savefig"]
+    now = med["build"] + med["render_png"]
+    print(f"figure phase (build + render + write): savefig {base:.2f} s -> render_png "
+          f"{now:.2f} s CPU: ×{base / now:.2f}   (target ×3)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,184 @@
+"""Figures drawn faster look the same (issue 15, item 3).
+
+Two checks against an independent reference:
+
+* ``render_png`` (layout once, one draw, tick memo, RGB PNG at zlib level 3)
+  against matplotlib's own ``fig.savefig(dpi=100, format="png")``: the decoded
+  pixels must be identical, for real figures of real runs (states, torques,
+  eigenvalues, log-scale estimation error, symlog tracking errors, the robust
+  term, α̂ panels, the a5 comparison);
+* a decimated long line against the same line drawn from every sample, rendered
+  to PNG: nearly the same pixels (threshold below), while naive decimation to
+  the same number of points (every k-th sample) is visibly different.
+"""
+
+from __future__ import annotations
+
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from PIL import Image
+
+from rrbot_lab.experiments.registry import get
+from rrbot_lab.experiments.runner import RunOutcome, run_experiment
+from rrbot_lab.report import figures_tracking
+from rrbot_lab.report.artifacts import render_png
+from rrbot_lab.report.figures import (
+    decimate,
+    figures_for,
+    full_resolution,
+    plot_inputs,
+    plot_states,
+)
+from rrbot_lab.sim.result import SimResult
+
+DPI = 100
+
+
+def _pixels(png: bytes) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGBA")).astype(np.int16)
+
+
+def _savefig(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=DPI, format="png")
+    return buf.getvalue()
+
+
+@pytest.fixture(scope="module")
+def real_runs():
+    both = {e: {b: run_experiment(e, backend=b) for b in ("model", "physics")}
+            for e in ("a3-observer", "a6-adaptive")}
+    return both | {e: {"model": run_experiment(e)}
+                   for e in ("a5-nominal", "a5-robust", "a5-robust-bl")}
+
+
+def _pick(figs: dict, names) -> dict:
+    for k in set(figs) - set(names):
+        plt.close(figs.pop(k))
+    return figs
+
+
+def _figure_sets(runs):
+    """Functions that build a fresh set of figures each call (so each way gets its own):
+    every kind of panel the lab draws (2×2 with references, steps with bands, scatter with
+    an outside legend, log and symlog axes, 1×5 panels, the 3×2 comparison)."""
+    return {
+        "a3-observer": lambda: figures_for("a3-observer", runs["a3-observer"]),
+        "a6-adaptive": lambda: _pick(figures_for("a6-adaptive", runs["a6-adaptive"]),
+                                     ("errors", "alpha_hat")),
+        "a5-robust": lambda: _pick(figures_for("a5-robust", runs["a5-robust"]),
+                                   ("robust_term",)),
+        "compare-a5": lambda: figures_tracking.compare_a5(runs),
+    }
+
+
+def test_render_png_gives_the_pixels_savefig_gives(real_runs):
+    """Reference: matplotlib's savefig of the same figure (two implementations agree)."""
+    n = 0
+    for group, make in _figure_sets(real_runs).items():
+        ref = {k: _savefig(f) for k, f in make().items()}
+        new = {k: render_png(f, dpi=DPI) for k, f in make().items()}
+        plt.close("all")
+        assert set(new) == set(ref)
+        for name in ref:
+            a, b = _pixels(ref[name]), _pixels(new[name])
+            assert a.shape == b.shape, f"{group}/{name}: size {b.shape} != {a.shape}"
+            diff = np.argwhere((a != b).any(axis=-1))
+            assert diff.size == 0, (f"{group}/{name}: {len(diff)} pixels differ from savefig's, "
+                                    f"first at (row, col) {tuple(diff[0])}")
+            n += 1
+    assert n == 8  # the sets above
+
+
+N_LONG = 80_000
+
+
+def _long_run(n: int = N_LONG, duration: float = 15.0) -> SimResult:
+    """A 5 kHz record with what hurts decimation most: noise, chattering, spikes, a chirp."""
+    rng = np.random.default_rng(15)
+    t = np.linspace(0.0, duration, n)
+    chirp = np.sin(2 * np.pi * (0.2 + 2.0 * t) * t)
+    x = np.stack([0.5 * np.exp(-t / 4) * chirp + 0.01 * rng.standard_normal(n),
+                  0.3 * np.cos(3 * t) + 0.02 * rng.standard_normal(n),
+                  np.gradient(chirp, t) * 0.05,
+                  0.2 * rng.standard_normal(n)], axis=1)
+    x[rng.integers(0, n, 40), 1] += 0.5  # isolated one-sample spikes must stay visible
+    u = np.stack([8.0 * np.sign(np.sin(40 * t)) + rng.standard_normal(n),
+                  3.0 * np.sin(0.7 * t) + 0.5 * rng.standard_normal(n)], axis=1)
+    return SimResult(t=t, x=x, u=u, backend="model", plant="course")
+
+
+def _draw(result: SimResult) -> dict[str, np.ndarray]:
+    runs = {"model": RunOutcome(experiment=get("a2-lqr"), result=result, design={})}
+    figs = {"states": plot_states(runs), "inputs": plot_inputs(runs, bounds=(20.0, 10.0))}
+    n_points = {k: max(len(ln.get_xdata()) for ax in f.axes for ln in ax.lines)
+                for k, f in figs.items()}
+    px = {k: _pixels(render_png(f, dpi=DPI)) for k, f in figs.items()}
+    plt.close("all")
+    return px, n_points
+
+
+def _difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Mean absolute difference (0-255 levels) and the share of pixels off by > 64 levels."""
+    d = np.abs(a[..., :3] - b[..., :3]).max(axis=-1)
+    return float(d.mean()), float((d > 64).mean())
+
+
+# The decimated line keeps, per slice of half a pixel column, the samples with the slice's
+# lowest and highest value and the ones where the line enters and leaves it: every column is
+# painted over the same vertical extent, and only the antialiased coverage of the line's edge
+# pixels can change (slices do not line up with pixel boundaries). On this worst case (5 kHz
+# noise, chattering and spikes on a ~1000 × 600 image) that measured a mean of 0.41 grey
+# levels and 0.22 % of pixels off by more than a quarter of the range (states; torques 0.20
+# and 0.05 %); the limits below leave a factor of two. Dropping extrema instead (every k-th
+# sample, to the same count) measured 19 levels and 8.7 %: spikes and the chattering
+# envelope are lost, and the check fails.
+MEAN_LEVELS = 1.0
+STRONG_SHARE = 0.005
+
+
+def test_decimated_lines_look_like_every_sample():
+    full_run = _long_run()
+    with full_resolution():
+        full, n_full = _draw(full_run)
+    dec, n_dec = _draw(full_run)
+    for k in full:
+        assert n_full[k] == N_LONG and n_dec[k] <= N_LONG / 10, (k, n_full[k], n_dec[k])
+        mean, strong = _difference(full[k], dec[k])
+        assert mean < MEAN_LEVELS and strong < STRONG_SHARE, (k, mean, strong)
+    # the same number of samples, taken every k-th: visibly different, so the check can fail
+    k = N_LONG // n_dec["states"]
+    strided = SimResult(t=full_run.t[::k], x=full_run.x[::k], u=full_run.u[::k],
+                        backend="model", plant="course")
+    with full_resolution():
+        naive, _ = _draw(strided)
+    worst = max(_difference(full[f], naive[f]) for f in full)
+    assert worst[0] > MEAN_LEVELS or worst[1] > STRONG_SHARE, worst
+
+
+def test_decimate_keeps_each_columns_extremes_and_ends():
+    """By construction: per slice the kept samples' min and max are the slice's, ends kept."""
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0.0, 2.0, 20_000))
+    y = rng.standard_normal(20_000)
+    td, yd = decimate(t, y, slices=100)
+    assert len(td) <= 400 and td[0] == t[0] and td[-1] == t[-1]
+    assert len(np.unique(td)) == len(td)
+    assert np.all(np.diff(td) >= 0)
+    col = np.minimum((t - t[0]) * (100 / (t[-1] - t[0])), 99).astype(int)
+    cold = np.minimum((td - t[0]) * (100 / (t[-1] - t[0])), 99).astype(int)
+    for c in range(100):
+        assert yd[cold == c].max() == y[col == c].max()
+        assert yd[cold == c].min() == y[col == c].min()
+    # short, non-finite or unsorted input is left whole
+    assert len(decimate(t[:400], y[:400], slices=100)[0]) == 400
+    y_nan = y.copy()
+    y_nan[5] = np.nan
+    assert len(decimate(t, y_nan, slices=100)[0]) == 20_000
+    assert len(decimate(t[::-1], y, slices=100)[0]) == 20_000
