@@ -238,17 +238,28 @@ def test_load_unload_and_a_velocity_controller(ros, sim):  # noqa: F811
     assert _cm(ros, cm, "load_controller", name="soft_position_controller").ok
     assert _states(ros, cm)["soft_position_controller"] == "initialized"
     assert _cm(ros, cm, "unload_controller", name="soft_position_controller").ok
-    # velocity control of joint 2 (PI, rrbot_control_more.yaml): 1 rad/s, gravity and all
+    # velocity control of joint 2 (PI, rrbot_control_more.yaml): 1 rad/s while gravity pulls
+    # it back and forth (±4.4 N·m once per turn; the PI's |p + i/jω| ≈ 51 N·m·s at 1 rad/s
+    # leaves ≈ ±0.09 rad/s), and on average over a whole turn exactly (the integral: no DC
+    # error)
     assert _cm(ros, cm, "switch_controller", start_controllers=["joint2_velocity_controller"],
                stop_controllers=["joint2_position_controller"], strictness=2).ok
     try:
         pub = _publish(ros, "/rrbot/joint2_velocity_controller/command", 1.0)
         _run(ros, 3.0)
-        rates = []
-        for _ in range(5):
-            rates.append(_joint_state(ros)[1][1])
-            _run(ros, 0.1)
-        assert np.mean(rates) == pytest.approx(1.0, abs=0.05), rates
+
+        def frozen():
+            ros.call("pause_physics")
+            t = ros.call("get_world_properties", ros.gz.GetWorldProperties).sim_time
+            q, dq = _joint_state(ros)
+            ros.call("unpause_physics")
+            return t, q, dq
+
+        t0, q0, dq0 = frozen()
+        _run(ros, 2 * math.pi)
+        t1, q1, dq1 = frozen()
+        assert (q1[1] - q0[1]) / (t1 - t0) == pytest.approx(1.0, abs=0.01)
+        assert abs(dq0[1] - 1.0) < 0.15 and abs(dq1[1] - 1.0) < 0.15
         pub.unregister()
     finally:
         assert _cm(ros, cm, "switch_controller",
