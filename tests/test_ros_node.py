@@ -196,6 +196,11 @@ def test_set_model_configuration_unknown_and_scoped_joints_as_gazebo(ros, fresh)
 def test_get_joint_properties_unknown_joint(ros, sim):  # noqa: F811
     res = ros.call("get_joint_properties", ros.gz.GetJointProperties, joint_name="joint9")
     assert res.success is False and "joint [joint9] not found" in res.status_message
+    # Model::GetJoint matches the scoped name too (gazebo_ros_api_plugin asks each model)
+    scoped = ros.call("get_joint_properties", ros.gz.GetJointProperties,
+                      joint_name="rrbot::joint2")
+    bare = ros.call("get_joint_properties", ros.gz.GetJointProperties, joint_name="joint2")
+    assert scoped.success and scoped.type == bare.type and scoped.damping == bare.damping
 
 
 def test_apply_joint_effort_adds_for_its_duration_then_clear(ros, fresh):  # noqa: F811
@@ -217,6 +222,15 @@ def test_apply_joint_effort_adds_for_its_duration_then_clear(ros, fresh):  # noq
     bad = ros.call("apply_joint_effort", gz.ApplyJointEffort, joint_name="nope", effort=1.0,
                    start_time=rospy.Time(0), duration=rospy.Duration(1))
     assert bad.success is False and "joint [nope] not found" in bad.status_message
+    # a scoped name reaches the joint (Model::GetJoint); clear_joint_forces wants the bare one
+    ros.call("apply_joint_effort", gz.ApplyJointEffort, joint_name="rrbot::joint2", effort=-0.5,
+             start_time=rospy.Time(0), duration=rospy.Duration(-1))
+    wait_until(lambda: fresh.effort(1) == pytest.approx(0.5), 10, "scoped effort")
+    ros.call("clear_joint_forces", gz.JointRequest, joint_name="rrbot::joint2")
+    fresh.wait_sim_time(0.1)
+    assert fresh.effort(1) == pytest.approx(0.5)  # still applied
+    ros.call("clear_joint_forces", gz.JointRequest, joint_name="joint2")
+    wait_until(lambda: fresh.effort(1) == 1.0, 10, "effort after clear")
     bad = ros.call("apply_joint_effort", gz.ApplyJointEffort, joint_name="joint1",
                    effort=math.inf, start_time=rospy.Time(0), duration=rospy.Duration(1))
     assert bad.success is False and "finite" in bad.status_message

@@ -561,9 +561,16 @@ class SimNode:
             self.robot.set_configuration([current[j] for j in JOINT_NAMES])
         return self._response(R, True, "SetModelConfiguration: success")
 
+    @staticmethod
+    def _joint(name: str) -> str | None:
+        """``Model::GetJoint``: a joint by its name or scoped name (``rrbot::joint1``)."""
+        bare = name[len(MODEL_NAME) + 2:] if name.startswith(f"{MODEL_NAME}::") else name
+        return bare if bare in JOINT_NAMES else None
+
     def _srv_apply_effort(self, req):
         R = self._gz.ApplyJointEffortResponse
-        if req.joint_name not in JOINT_NAMES:
+        joint = self._joint(req.joint_name)
+        if joint is None:
             return self._response(R, False, f"ApplyJointEffort: joint [{req.joint_name}] not "
                                             f"found; joints: {', '.join(JOINT_NAMES)}")
         if not math.isfinite(req.effort):
@@ -576,10 +583,11 @@ class SimNode:
             note = (f"ApplyJointEffort: duration {dur:g} s is shorter than one physics step; "
                     f"applied for one step ({self.dt:g} s)")
         with self._lock:
-            self.robot.apply_joint_effort(req.joint_name, float(req.effort), start, dur)
+            self.robot.apply_joint_effort(joint, float(req.effort), start, dur)
         return self._response(R, True, note)
 
     def _srv_clear_forces(self, req):
+        # the plugin compares joint->GetName(): bare names only (rrbot::joint1 clears nothing)
         if req.joint_name in JOINT_NAMES:
             with self._lock:
                 self.robot.clear_joint_forces(req.joint_name)
@@ -591,12 +599,13 @@ class SimNode:
     def _srv_joint_properties(self, req):
         gz = self._gz
         res = gz.GetJointPropertiesResponse()
-        if req.joint_name not in JOINT_NAMES:
+        joint = self._joint(req.joint_name)  # the plugin asks each model's GetJoint
+        if joint is None:
             res.success = False
             res.status_message = (f"GetJointProperties: joint [{req.joint_name}] not found; "
                                   f"joints: {', '.join(JOINT_NAMES)}")
             return res
-        i = JOINT_NAMES.index(req.joint_name)
+        i = JOINT_NAMES.index(joint)
         with self._lock:
             x = self.robot.state
         # Gazebo reports URDF continuous joints as hinge (REVOLUTE) joints
