@@ -101,3 +101,13 @@ def test_the_memory_keeps_the_most_recent_designs(monkeypatch):
     assert designs.info() == {"hits": 1, "misses": 3, "unkeyable": 0, "size": 2}
     designs.design(lqr, get_course(), {"R": np.diag([1.0, 1.0])})
     assert designs.info()["hits"] == 2  # "1,1" was kept
+
+
+def test_warm_designs_ahead_and_the_next_run_uses_it():
+    designs.clear()
+    lab = Session().warm("a2-lqr")
+    assert designs.info()["size"] == 1
+    lab.run("a2-lqr", duration=0.2)
+    assert designs.info()["hits"] == 2  # warm's own short run, then this one
+    with pytest.raises(DesignError, match="no run yet"):
+        Session().save()

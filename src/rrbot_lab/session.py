@@ -143,16 +143,16 @@ class Session:
 
     def figures(self, outcome: RunOutcome | None = None) -> dict:
         """The run's figures (name -> matplotlib Figure), as ``rrbot run`` draws them."""
+        outcome = outcome or self._last()
         from .report.figures import figures_for
 
-        outcome = outcome or self._last()
         return figures_for(outcome.experiment.id, {outcome.report["backend"]: outcome})
 
     def save(self, outcome: RunOutcome | None = None, *, figures: bool = True) -> list[Path]:
         """Write the run's CSV, JSON and figures to ``OUT/EXPERIMENT/`` (as ``rrbot run``)."""
+        outcome = outcome or self._last()
         from .report.artifacts import write_run
 
-        outcome = outcome or self._last()
         return write_run(outcome, self.out / outcome.experiment.id, figures=figures)
 
     def _last(self) -> RunOutcome:
