@@ -238,6 +238,7 @@ def test_load_unload_and_a_velocity_controller(ros, sim):  # noqa: F811
     assert _cm(ros, cm, "load_controller", name="soft_position_controller").ok
     assert _states(ros, cm)["soft_position_controller"] == "initialized"
     assert _cm(ros, cm, "unload_controller", name="soft_position_controller").ok
+    ros.rospy.delete_param("/rrbot/soft_position_controller")  # the master outlives this sim
     # velocity control of joint 2 (PI, rrbot_control_more.yaml): 1 rad/s while gravity pulls
     # it back and forth (±4.4 N·m once per turn; the PI's |p + i/jω| ≈ 51 N·m·s at 1 rad/s
     # leaves ≈ ±0.09 rad/s), and on average over a whole turn exactly (the integral: no DC

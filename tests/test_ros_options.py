@@ -160,6 +160,16 @@ def test_print_env_lets_the_system_python_import_gazebo_msgs(tmp_path):
     assert "---" in shown and "controller_manager_msgs/ControllerState[] controller" in shown
 
 
+def test_help_says_how_the_master_is_chosen():
+    out = subprocess.run([sys.executable, "-m", "rrbot_lab.ros.node", "--help"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0
+    text = " ".join(out.stdout.split())
+    assert "uses the master answering at $ROS_MASTER_URI (default http://127.0.0.1:11311)" in text
+    assert "starts one in its own process" in text and "refuses to start" in text
+    assert "--controllers effort|position|velocity|NAMES" in text
+
+
 def test_a_second_simulator_is_refused_and_the_first_lives_on(tmp_path):
     """Before: the second /gazebo made the master shut the first down, which stopped the
     master it had started, and both died with [Errno 111] Connection refused."""
