@@ -840,3 +840,39 @@ def test_gain_target_grades_as_one_batch_exactly_as_case_by_case():
         assert dataclasses.replace(g, wall_s=0.0) == want
         if case.visibility == "visible":
             assert np.array_equal(g.run["x"], want.run["x"])
+
+
+def test_students_controllers_batched_in_one_child_grade_as_case_by_case(tmp_path):
+    """``--batch-students``: one instance per test robot in one sandboxed child, answered
+    in one request per sample; a6's adaptive law keeps one α̂ per robot. Every test's
+    status, score and output equal the case-by-case grade's (source: the two ways of
+    running the same submission against each other). The cases are visible, so their
+    outputs carry the numbers (peak torques, convergence)."""
+    robots = tmp_path / "robots.toml"
+    robots.write_text(textwrap.dedent('''
+        [[case]]
+        name = "nominal robot"
+        points = 1
+        [[case]]
+        name = "heavier arm"
+        points = 1
+        set = { m1 = "+10%", m2 = "+10%" }
+        [[case]]
+        name = "noisy, slow bus"
+        points = 1
+        noise_std = 0.0005
+        delay = 0.004
+        '''))
+    ws = tmp_path / "a6_student"
+    init_workspace("a6", ws)
+    fill_solution("a6", ws, force=True)
+    tests = {}
+    for batch in (False, True):
+        opts = GradeOptions(figures=False,
+                            settings=GradeSettings(duration=3.0, batch_students=batch))
+        (row,) = grade("a6", [ws], out=tmp_path / f"out{batch}", robots=robots, jobs=1,
+                       progress=False, options=opts)
+        tests[batch] = [{k: t[k] for k in ("name", "status", "score", "output", "extra_data")}
+                        for t in row["results"]["tests"]]
+    assert len(tests[True]) == 3
+    assert tests[True] == tests[False]

@@ -103,6 +103,8 @@ class ControllerBatch:
     """
 
     vectorized = True
+    #: a robot whose own code faulted is run again alone (its single run's exact words)
+    rerun_faults = False
 
     def __init__(self, controllers: Sequence[Controller]) -> None:
         self.controllers = list(controllers)
@@ -198,6 +200,7 @@ class PerRobot(ControllerBatch):
     """
 
     vectorized = False
+    rerun_faults = True
 
     def __init__(self, controllers: Sequence[Controller]) -> None:
         super().__init__(controllers)

@@ -325,6 +325,7 @@ def run_experiments(
     backend_options: dict | None = None,
     batched: bool = True,
     return_exceptions: bool = False,
+    controllers: list[Controller] | None = None,
 ) -> list:
     """One experiment and one design on many robots: ``run_experiment`` per (case, seed), batched.
 
@@ -344,6 +345,9 @@ def run_experiments(
     return_exceptions : bool
         Put a case's exception in its place instead of raising it (a sweep or
         grade keeps the other cases).
+    controllers : list of Controller, optional
+        One built controller per case (the grader's proxies of a sandboxed
+        student's, answered together), instead of ``controller``.
     backend, params, options, controller, duration, saturate, timing, budget, backend_options
         As :func:`run_experiment`.
 
@@ -359,7 +363,8 @@ def run_experiments(
     for i, (case, _) in enumerate(cases):
         try:
             preps[i] = _prepare(exp_id, backend=backend, params=params, options=options,
-                                controller=controller, timing=timing, x0=None, robot=case,
+                                controller=controller if controllers is None
+                                else controllers[i], timing=timing, x0=None, robot=case,
                                 noise_std=None)
         except Exception as exc:  # noqa: BLE001 - returned in its place when asked
             if not return_exceptions:

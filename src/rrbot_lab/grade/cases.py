@@ -42,10 +42,22 @@ class GradeSettings:
         the spec is not the point).
     run_wall_s : float
         Wall-clock budget of one run in this process, s.
+    batch : bool
+        Run a gain target's cases (the project's u = −K x with the student's K)
+        as one batch of robots (:mod:`rrbot_lab.sim.batch`); the grades are
+        the same as case by case.
+    batch_students : bool
+        Also batch a student's controller class: one instance per case, all in
+        one child, answered in one request per sample (``--batch-students``).
+        The same grades for a controller whose instances share nothing; off by
+        default because instances that share state (a module global, a file)
+        then meet in another order than case after case.
     """
 
     duration: float | None = None  # s
     run_wall_s: float = 120.0  # s
+    batch: bool = True
+    batch_students: bool = False
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -281,9 +293,7 @@ def run_target(host: ControllerHost, target: Target, module: str, cases: list[Ro
     starts a new child.
     """
     from ..experiments.registry import get
-    from ..experiments.runner import run_experiment
     from ..params import get_params
-    from ..sim.core import Budget
 
     exp = get(target.experiment)
     design = get_params(target.params)
@@ -293,8 +303,18 @@ def run_target(host: ControllerHost, target: Target, module: str, cases: list[Ro
             K = _gain(host, target, module)
         except LoadFailure as exc:
             return _failed_all(target, cases, str(exc)), str(exc)
-    if K is not None and len(cases) > 1:  # the project's u = −K x: every robot in one batch
+    if len(cases) > 1 and K is not None and settings.batch:  # the project's u = −K x
         return _gain_batch(exp, design, K, cases, settings), None
+    if len(cases) > 1 and K is None and settings.batch_students:
+        return _remote_batch(host, target, module, exp, design, cases, settings)
+    return _one_by_one(host, target, module, exp, design, cases, settings, K=K)
+
+
+def _one_by_one(host, target, module, exp, design, cases, settings, K=None):
+    """Each case in turn: a fresh controller in the child, one run (run_target's cases)."""
+    from ..experiments.runner import run_experiment
+    from ..sim.core import Budget
+
     out: list[CaseResult] = []
     for case in cases:
         t0 = time.perf_counter()
@@ -332,6 +352,52 @@ def _case_result(exp, case: RobotCase, outcome, info: dict | None, wall_s: float
         max_abs_tau=None if tau is None else (float(tau[0]), float(tau[1])),
         status=str(rep.get("status", "")), wall_s=wall_s,
         run=_run_data(outcome.result, exp) if case.visibility == "visible" else None)
+
+
+#: a ChildFault's kinds: the child itself failed (not one robot's controller)
+_CHILD_KINDS = ("timeout", "memory", "cpu", "output", "crashed", "garbage", "wall")
+
+
+def _remote_batch(host, target, module, exp, design, cases, settings):
+    """Every case with its own instance of the student's class in *one* child, all answered
+    per sample in one request (:class:`~.remote.RemoteBatch`) instead of one round trip per
+    robot. Cases during which the child itself failed are graded again one by one in a
+    fresh child, as without a batch."""
+    from ..experiments.runner import run_experiments
+    from ..sim.core import Budget
+
+    t0 = time.perf_counter()
+    try:
+        ctrls = host.new_many(target.spec(module), n=len(cases), params=design.as_dict())
+    except LoadFailure as exc:
+        return _failed_all(target, cases, str(exc)), str(exc)
+    c0 = ctrls[0]
+    if c0.needs_acceleration and not c0.own_advance:
+        why = (f"{c0.name} sets needs_acceleration, but the robot never reveals q̈: "
+               "define advance(self, t, y, u, dt) to estimate it")
+        return _failed_all(target, cases, why), why
+    outcomes = run_experiments(exp, [(c, case_seed(exp.id, c.name)) for c in cases],
+                               backend="physics", params=design, controllers=ctrls,
+                               duration=settings.duration,
+                               budget=Budget(wall_s=settings.run_wall_s * len(cases)))
+    share = (time.perf_counter() - t0) / len(cases)
+    out: list[CaseResult | None] = [None] * len(cases)
+    again = []
+    for i, (case, o, c) in enumerate(zip(cases, outcomes, ctrls, strict=True)):
+        if c.fault_info and c.fault_info.get("kind") in _CHILD_KINDS:
+            again.append(i)
+        else:
+            out[i] = _case_result(exp, case, o, c.fault_info, share)
+    err = None
+    if again:
+        redo, err = _one_by_one(host, target, module, exp, design, [cases[i] for i in again],
+                                settings)
+        for i, r in zip(again, redo, strict=False):
+            out[i] = r
+        if len(redo) < len(again):  # a build failure there failed the rest (its message)
+            for i in again[len(redo):]:
+                out[i] = _failed_all(target, [cases[i]], err or "")[0]
+    return out, err
 
 
 def _gain_batch(exp, design, K: np.ndarray, cases: list[RobotCase],

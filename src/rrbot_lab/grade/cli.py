@@ -54,6 +54,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                           "(default 2); longer is a hang")
     parser.add_argument("--memory-mb", type=whole("--memory-mb"), default=1024, metavar="MB",
                         help="address space of a submission's process (default 1024)")
+    parser.add_argument("--batch-students", action="store_true",
+                        help="run a student's controller on all test robots at once: one "
+                             "instance per robot in one sandboxed child, one request per "
+                             "sample (same grades unless its instances share state)")
     parser.add_argument("--no-figures", action="store_true",
                         help="no figures in the feedback pages (faster)")
     parser.add_argument("--results-json", metavar="FILE", default=None,
@@ -100,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError("rrbot grade needs --out DIR (where the results go)")
     if args.results_json and len(args.submissions) != 1:
         raise OptionError("--results-json takes the results of one submission; give one")
-    options = GradeOptions(settings=GradeSettings(duration=args.duration),
+    settings = GradeSettings(duration=args.duration, batch_students=args.batch_students)
+    options = GradeOptions(settings=settings,
                            limits=HostLimits(call_s=args.call_timeout,
                                              memory_mb=args.memory_mb),
                            figures=not args.no_figures)

@@ -59,6 +59,7 @@ class _Host:
         self.ctrl = None
         self.has_signals = False
         self.modules: dict[str, object] = {}
+        self.many: list = []
 
     # ----- helpers ----------------------------------------------------------------------------
     def _array(self, value, n: int | None = None):
@@ -152,6 +153,58 @@ class _Host:
                                   "where": ""}}
         return out
 
+    # ----- many controllers at once (one per test robot: rrbot_lab.sim.batch) ----------------
+    def new_many(self, req: dict) -> dict:
+        """``n`` instances of the class, each built as ``new`` builds one."""
+        n = int(req["n"])
+        if not 1 <= n <= 1024:
+            return {"error": f"new_many wants 1 to 1024 controllers, not {n}"}
+        first = self.new(req)
+        if "ok" not in first:
+            return first
+        self.many = [self.ctrl]
+        for _ in range(n - 1):
+            self.new(req)
+            self.many.append(self.ctrl)
+        self.ctrl = self.many[0]
+        return {"ok": {**first["ok"], "n": n}}
+
+    def _each(self, req: dict, op):
+        """``op(i, controller)`` for every index ``which``: answers and faults by index."""
+        out, faults = {}, {}
+        for i in req["which"]:
+            c = self.many[int(i)]
+            answer = op(int(i), c)
+            if "fault" in answer:
+                faults[str(i)] = answer["fault"]
+            else:
+                out[str(i)] = answer
+        return {"each": out, "faults": faults}
+
+    def reset_many(self, req: dict) -> dict:
+        y0 = req["y0"]
+
+        def one(i, c):
+            self.ctrl = c
+            return self.reset({"y0": y0[i]})
+        return self._each(req, one)
+
+    def advance_many(self, req: dict) -> dict:
+        y, u = req["y"], req["u"]
+
+        def one(i, c):
+            self.ctrl = c
+            return self.advance({"t": req["t"], "y": y[i], "u": u[i], "dt": req["dt"]})
+        return self._each(req, one)
+
+    def output_many(self, req: dict) -> dict:
+        y, z = req["y"], req["z"]
+
+        def one(i, c):
+            self.ctrl = c
+            return self.output({"t": req["t"], "y": y[i], "z": z[i]})
+        return self._each(req, one)
+
     def call(self, req: dict) -> dict:
         name, func = str(req["module"]), str(req["function"])
         mod = self._module(name)
@@ -202,7 +255,9 @@ def main(argv: list[str] | None = None) -> int:
             errors[name] = " ".join(str(exc).split()) or type(exc).__name__
     out.write(encode({"ready": True, "import_errors": errors}) + "\n")
     ops = {"new": host.new, "reset": host.reset, "advance": host.advance,
-           "output": host.output, "call": host.call}
+           "output": host.output, "call": host.call, "new_many": host.new_many,
+           "reset_many": host.reset_many, "advance_many": host.advance_many,
+           "output_many": host.output_many}
     for line in inp:
         req = decode(line)
         if req is None:
@@ -212,8 +267,10 @@ def main(argv: list[str] | None = None) -> int:
         op = ops.get(name) if isinstance(name, str) else None
         if op is None:
             answer = {"error": f"unknown op {name!r}"}
-        elif name not in ("new", "call") and host.ctrl is None:
+        elif name not in ("new", "call", "new_many") and host.ctrl is None:
             answer = {"error": "no controller: send new first"}
+        elif name.endswith("_many") and name != "new_many" and not host.many:
+            answer = {"error": "no controllers: send new_many first"}
         else:
             try:
                 answer = op(req)

@@ -16,6 +16,12 @@ request                                            answer
 ``{"id", "op": "output", "t", "y", "z"}``          ``{"id", "u": [u1, u2], "signals": {...}}``
 ``{"id", "op": "call", "module", "function",       ``{"id", "value": nested lists of numbers}``
 "args", "index"}``
+``{"id", "op": "new_many", "spec", "params",       as ``new``, with ``"n"``: n instances, one
+"options", "n"}``                                  per test robot of a batch
+``{"id", "op": "reset_many", "y0": [...]×n,       ``{"id", "each": {i: answer of the single op},
+"which": [i…]}``; ``advance_many`` (``t``, ``y``,  "faults": {i: fault}}`` for every robot
+``u``, ``dt``, ``which``); ``output_many``         ``i`` in ``which`` (one line for all of them
+(``t``, ``y``, ``z``, ``which``)                   instead of one round trip per robot)
 ================================================  =================================================
 
 A request the student's code cannot serve is answered ``{"id", "error":

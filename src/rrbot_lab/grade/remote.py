@@ -32,11 +32,13 @@ from pathlib import Path
 import numpy as np
 
 from ..control.base import Controller
+from ..control.batched import ControllerBatch
 from ..sandbox import IsolatedProcess, Limits, start_isolated
 from ..sim.core import ControllerFault
 from . import protocol
 
-__all__ = ["ChildFault", "ControllerHost", "HostLimits", "LoadFailure", "RemoteController"]
+__all__ = ["ChildFault", "ControllerHost", "HostLimits", "LoadFailure", "RemoteBatch",
+           "RemoteController"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -279,6 +281,41 @@ class ControllerHost:
                                 own_advance=bool(ok.get("advance")),
                                 has_signals=bool(ok.get("signals")))
 
+    def new_many(self, spec: str, *, n: int, params: dict, options: dict | None = None
+                 ) -> list[RemoteController]:
+        """``n`` instances of ``FILE.py[:Class]`` in the child (one per test robot), as proxies
+        that :func:`rrbot_lab.control.batched.batch_controllers` answers together
+        (:class:`RemoteBatch`: one request per sample for all of them).
+
+        Raises
+        ------
+        LoadFailure
+            As :meth:`new`.
+        """
+        try:
+            msg = self.request("new_many", timeout=self.limits.new_s * n, spec=spec,
+                               params=params, options=options or {}, n=int(n))
+        except ChildFault as fault:
+            raise LoadFailure(fault.status, fault=fault) from None
+        ok = msg.get("ok")
+        if not isinstance(ok, dict) or ok.get("n") != n:
+            error = msg.get("error")
+            if isinstance(error, str):
+                raise LoadFailure(_one_line(error))
+            fault = self._failed("new", None, False, timeout=self.limits.new_s)
+            raise LoadFailure(fault.status, fault=fault)
+        measures = ok.get("measures")
+        name = ok.get("class")
+        if measures not in ("state", "positions") or not isinstance(name, str):
+            fault = self._failed("new", None, False, timeout=self.limits.new_s)
+            raise LoadFailure(fault.status, fault=fault)
+        group = _Group(self, n)
+        return [RemoteController(self, spec=spec, name=_one_line(name, 80), measures=measures,
+                                 needs_acceleration=bool(ok.get("needs_acceleration")),
+                                 own_advance=bool(ok.get("advance")),
+                                 has_signals=bool(ok.get("signals")), group=(group, i))
+                for i in range(n)]
+
     def call(self, module: str, function: str, *, args: list, index: int | None = None
              ) -> np.ndarray:
         """``module.function(*args)[index]`` computed in the child, as a float array.
@@ -327,8 +364,10 @@ class RemoteController(Controller):
     """
 
     def __init__(self, host: ControllerHost, *, spec: str, name: str, measures: str,
-                 needs_acceleration: bool, own_advance: bool, has_signals: bool) -> None:
+                 needs_acceleration: bool, own_advance: bool, has_signals: bool,
+                 group: tuple[_Group, int] | None = None) -> None:
         super().__init__()
+        self.group = group  # (its new_many, its index there), or None for a lone proxy
         self._host = host
         self.spec = spec
         self.name = name
@@ -430,6 +469,174 @@ class RemoteController(Controller):
         if not self.has_signals or self._sig is None or self._sig[0] != float(t):
             return {}
         return self._sig[1]
+
+    @classmethod
+    def batch(cls, controllers: list[RemoteController]) -> RemoteBatch | None:
+        """The proxies of one ``new_many``, in its order, as one :class:`RemoteBatch`."""
+        g = controllers[0].group
+        if g is None or len(controllers) != g[0].n or \
+                any(c.group is None or c.group[0] is not g[0] or c.group[1] != i
+                    for i, c in enumerate(controllers)):
+            return None
+        return RemoteBatch(controllers)
+
+
+class _Group:
+    """One ``new_many``: its host and size."""
+
+    def __init__(self, host: ControllerHost, n: int) -> None:
+        self.host = host
+        self.n = n
+
+
+class RemoteBatch(ControllerBatch):
+    """The N controllers of one ``new_many`` answered by their child in one request per call.
+
+    Per robot, the same answers and checks as :class:`RemoteController`'s (its
+    fault becomes that robot's fault, with ``fault_info`` on its proxy). When
+    the child itself fails (hangs, dies, floods, sends garbage), every robot
+    still running gets that :class:`ChildFault`; the grader then runs those
+    cases again one by one in a fresh child, so which case it failed on is
+    decided as without a batch.
+    """
+
+    vectorized = False
+    rerun_faults = False
+
+    def __init__(self, controllers) -> None:
+        super().__init__(controllers)
+        first = controllers[0]
+        self.host = first._host
+        self.logs_signals = first.has_signals
+        self.own_advance = first.own_advance
+        self.child_fault: ChildFault | None = None
+        self._sig: list | None = None
+
+    def _ask(self, op: str, at: float, **fields) -> dict:
+        t = at
+        which = np.flatnonzero(self.active).tolist()
+        lim = self.host.limits
+        for c in self.controllers:
+            c.calls += 1
+        try:
+            msg = self.host.request(op, timeout=lim.call_s * max(1, len(which)), at=t,
+                                    which=which, **fields)
+        except ChildFault as fault:
+            self.child_fault = fault
+            for i in which:
+                self.faults[i] = fault
+                self.controllers[i].fault_info = dict(fault.info)
+            return {}
+        each, faults = msg.get("each"), msg.get("faults")
+        if not isinstance(each, dict) or not isinstance(faults, dict):
+            fault = self._garbage(op, t)
+            for i in which:
+                self.faults[i] = fault
+            return {}
+        for k, f in faults.items():
+            i = int(k) if str(k).isdigit() else -1
+            if i in which and isinstance(f, dict) and isinstance(f.get("status"), str):
+                info = {key: _one_line(str(f.get(key, "")), 120)
+                        for key in ("kind", "method", "type", "where")}
+                if info["kind"] not in ("raised", "bad-output", "diverged"):
+                    info["kind"] = "raised"
+                if info["type"] in ("MemoryError", "RecursionError"):
+                    info["kind"] = "memory" if info["type"] == "MemoryError" else "raised"
+                self.controllers[i].fault_info = info
+                self.faults[i] = ControllerFault(_one_line(f["status"]))
+        return {int(k): v for k, v in each.items() if str(k).isdigit() and isinstance(v, dict)}
+
+    def _garbage(self, op: str, t: float) -> ControllerFault:
+        self.host.close()
+        fault = ChildFault(f"your controller's process answered {op} at t = {t:.3f} s with "
+                           "something that is not the answer; only rrbot-lab may write to "
+                           "the grader's channel", kind="garbage", op=op, t=t)
+        self.child_fault = fault
+        for i in np.flatnonzero(self.active).tolist():
+            self.controllers[i].fault_info = dict(fault.info)
+        return fault
+
+    def _states(self, answers: dict, op: str, t: float) -> None:
+        rows = {}
+        for i, a in answers.items():
+            st = protocol.finite_list(a.get("state"))
+            if st is None:
+                self.faults[i] = self._garbage(op, t)
+                continue
+            rows[i] = st
+        sizes = {len(v) for v in rows.values()} | ({self.state.shape[1]} if self.state.size
+                                                   else set())
+        size = max(sizes) if sizes else 0
+        if self.state.shape[1] != size:
+            self.state = np.zeros((self.n, size))
+        for i, st in rows.items():
+            if len(st) != size:
+                c = self.controllers[i]
+                self.faults[i] = ControllerFault(
+                    f"controller {c.name}.advance changed the size of its state at "
+                    f"t = {t:.3f} s")
+                continue
+            self.state[i] = st
+
+    def reset(self, Y0) -> None:
+        """Every robot's ``initial_state(y0)`` in one request."""
+        self.faults = {}
+        self.state = np.zeros((self.n, 0))
+        for c in self.controllers:
+            c.fault_info = None
+        answers = self._ask("reset_many", 0.0, y0=np.asarray(Y0, dtype=float).tolist())
+        self._states(answers, "reset", 0.0)
+
+    @property
+    def stateful(self) -> bool:
+        """Whether advance asks the child anything."""
+        return self.own_advance or self.n_state > 0
+
+    def advance(self, t, Y, U, dt) -> None:
+        """One sample of every robot's state (y, u held)."""
+        if not self.stateful:
+            return
+        answers = self._ask("advance_many", float(t), t=float(t), dt=float(dt),
+                            y=np.asarray(Y, dtype=float).tolist(),
+                            u=np.asarray(U, dtype=float).tolist())
+        self._states(answers, "advance", float(t))
+
+    def output(self, t, Y, Z) -> np.ndarray:
+        """Every robot's torques (N, 2); their signals wait for :meth:`signals`."""
+        t = float(t)
+        answers = self._ask("output_many", t, t=t, y=np.asarray(Y, dtype=float).tolist(),
+                            z=np.asarray(Z, dtype=float).tolist())
+        U = np.zeros((self.n, 2))
+        self._sig = [None] * self.n
+        for i, a in answers.items():
+            u = protocol.finite_list(a.get("u"), n=2)
+            if u is None:
+                self.faults[i] = self._garbage("output", t)
+                continue
+            U[i] = u
+            if self.logs_signals:
+                clean = _signals(a.get("signals", {}))
+                if clean is None:
+                    self.faults[i] = self._garbage("output", t)
+                    continue
+                self._sig[i] = clean
+        return U
+
+    def signals(self, t, Y, Z) -> dict:
+        """The signals each robot's controller sent with this sample's torques."""
+        rows = self._sig or []
+        keys: dict = {}
+        for r in rows:
+            for k, v in (r or {}).items():
+                keys.setdefault(k, np.shape(v))
+        out = {}
+        for k, shape in keys.items():
+            arr = np.full((self.n, *shape), np.nan)
+            for i, r in enumerate(rows):
+                if r is not None and k in r and np.shape(r[k]) == shape:
+                    arr[i] = r[k]
+            out[k] = arr
+        return out
 
 
 def _signals(sig) -> dict | None:

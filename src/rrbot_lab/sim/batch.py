@@ -555,7 +555,7 @@ def _sampled(plants, batch: ControllerBatch, robots, X0, duration, limit, dists,
         for j, fault in faults.items():
             if live[j]:
                 status[j], detail[j] = fault.status, fault.detail
-                if not batch.vectorized:
+                if batch.rerun_faults:
                     rerun[j] = True  # its own code's fault: the single run tells it exactly
         for j in faults:
             live[j] = False
