@@ -14,7 +14,11 @@ default test robots of their assignment, in the same run:
   controller (interpreter, NumPy, rrbot-lab, the student's module), then
   closing it: the fixed sandbox cost per submission;
 * **grade()**: whole submissions through :func:`rrbot_lab.grade.grader.grade`
-  (serially, feedback figures included): submissions × cases per minute.
+  (serially, feedback figures included): submissions × cases per minute;
+* **batched**: the same a4 and a6 submissions graded case by case and with
+  ``--batch-students`` (every robot of a phase at once, one instance per robot in
+  one child, one request per sample), in the same run; the tests must be equal;
+  and a2 (its gain target's cases are batched by default) with batching off and on.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_grade.py [--starts 5]
 """
@@ -116,16 +120,60 @@ def whole(n_subs: int) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def batched(n_subs: int) -> None:
+    from rrbot_lab.grade.cases import GradeSettings
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench-grade-batch-"))
+    try:
+        for assignment, module, key in (("a4", "a4.py", "batch_students"),
+                                        ("a6", "a6.py", "batch_students"),
+                                        ("a2", "a2.py", "batch")):
+            subs = []
+            for i in range(n_subs):
+                if assignment == "a2":  # a workspace: its gain targets (K from its design)
+                    from rrbot_lab.kits.workspace import fill_solution, init_workspace
+
+                    p = tmp / f"{assignment}_student{i}"
+                    init_workspace(assignment, p)
+                    fill_solution(assignment, p, force=True)
+                else:
+                    p = tmp / f"{assignment}_student{i}.py"
+                    shutil.copy(SOL / module, p)
+                subs.append(p)
+            n_cases = len(load_cases(default_robots(assignment)))
+            times, tests = {}, {}
+            for on in (False, True):
+                settings = GradeSettings(**{key: on}) if key == "batch_students" else \
+                    GradeSettings(batch=on)
+                t0 = time.perf_counter()
+                rows = grade(assignment, subs, out=tmp / f"{assignment}{on}", jobs=1,
+                             progress=False, force=True,
+                             options=GradeOptions(figures=False, settings=settings))
+                times[on] = time.perf_counter() - t0
+                tests[on] = [[{k: t[k] for k in ("name", "status", "score", "output")}
+                              for t in r["results"]["tests"]] for r in rows]
+            print(f"grade {assignment}, {n_subs} x {n_cases} cases, {key}: off "
+                  f"{times[False]:.1f} s, on {times[True]:.1f} s, ratio "
+                  f"{times[False] / times[True]:.2f}x; tests equal: {tests[False] == tests[True]}")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--starts", type=int, default=5, help="child starts to time per module")
     ap.add_argument("--submissions", type=int, default=4, help="submissions for grade()")
+    ap.add_argument("--only-batched", action="store_true", help="only the batched comparison")
     args = ap.parse_args()
+    if args.only_batched:
+        batched(max(1, args.submissions // 2))
+        return
     print(f"{os.cpu_count()} CPUs; physics robot, default test robots per assignment")
     for w in WORK:
         per_case(*w)
     starts(args.starts)
     whole(args.submissions)
+    batched(max(1, args.submissions // 2))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,11 @@ own seed, nothing depends on which worker or in what order it ran.
 A task that raises (or whose worker dies) does not lose the others: its
 result is a :class:`TaskError` carrying the one-line message.
 
+``rrbot sweep`` sends *batches of robots* as tasks (one task runs many robots of
+one experiment together through :mod:`rrbot_lab.sim.batch`), so Dask distributes
+chunks of robots across workers rather than single runs; the grader's task is one
+submission, whose test robots run as batches inside it.
+
 On a cluster, short tasks travel in chunks (:func:`auto_chunksize`, about 8
 calls per worker thread, at most 16 tasks each): a physics run of the lab
 takes tens of milliseconds, about what a scheduler round trip costs, so one

@@ -41,6 +41,14 @@ the ``course`` set on the model backend), never of the design model: the
 controller is designed as usual. On the model backend, any noise, torque noise
 or delay makes every case run sampled at 50 Hz (as the robots do).
 
+The robots run in batches (:func:`run_cases`, :mod:`rrbot_lab.sim.batch`): each
+task simulates a batch of robots together (vectorised across robots on the model
+backend, MuJoCo's threaded rollout on the physics robot) and returns each robot's
+report as :func:`run_case` would (on the physics robot bit for bit; on the model
+backend to the integrator's tolerance). Serially (``--jobs 1``) every robot is in
+one batch; on a cluster about two batches per worker (:func:`batch_chunks`, at most
+:data:`MAX_BATCH` robots each).
+
 Outputs (``--out DIR``, every file written atomically): ``sweep.json`` (the
 summary, also on stdout with ``--json``), ``cases.csv``, ``index.html``
 and the figures ``distributions.png`` (convergence time, peak torques),
