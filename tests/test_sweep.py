@@ -259,3 +259,15 @@ def test_min_success_sets_the_exit_status(capsys, tmp_path):
     assert rc == (1 if rate < 1.0 else 0)
     rc, _ = _sweep(capsys, *argv, "--min-success", str(rate))
     assert rc == 0
+
+
+def test_a_batch_task_gives_each_case_the_report_run_case_gives():
+    """run_cases (one task, the robots batched: MuJoCo's rollout) against run_case per robot:
+    the reports are identical (the same physics steps, the same controller arithmetic)."""
+    from rrbot_lab.sweep import batch_chunks, draw_cases, parse_spread, run_case, run_cases
+
+    cases = draw_cases(4, spread=parse_spread(None), seed=9, exp=get("a2-lqr"))
+    batched = run_cases("a2-lqr", "physics", None, cases)
+    assert batched == [run_case("a2-lqr", "physics", None, c, s) for c, s in cases]
+    assert batch_chunks(5000, jobs=1, scheduler=None) == 1000
+    assert batch_chunks(100, jobs=2, scheduler=None) == 25

@@ -45,9 +45,9 @@ The robots run in batches (:func:`run_cases`, :mod:`rrbot_lab.sim.batch`): each
 task simulates a batch of robots together (vectorised across robots on the model
 backend, MuJoCo's threaded rollout on the physics robot) and returns each robot's
 report as :func:`run_case` would (on the physics robot bit for bit; on the model
-backend to the integrator's tolerance). Serially (``--jobs 1``) every robot is in
-one batch; on a cluster about two batches per worker (:func:`batch_chunks`, at most
-:data:`MAX_BATCH` robots each).
+backend to the integrator's tolerance). Serially (``--jobs 1``) up to
+:data:`MAX_SERIAL_BATCH` robots are one batch; on a cluster about two batches per
+worker (:func:`batch_chunks`, at most :data:`MAX_BATCH` robots each).
 
 Outputs (``--out DIR``, every file written atomically): ``sweep.json`` (the
 summary, also on stdout with ``--json``), ``cases.csv``, ``index.html``
@@ -106,8 +106,10 @@ SUMMARY_KEYS = ("experiment", "backend", "controller", "source", "seed", "distri
 MODEL_SAMPLED_RATE_HZ = 50.0
 #: step of drawn delays, s (the physics robot's time step)
 DELAY_STEP_S = 0.001
-#: most robots one batch task of a sweep runs (rrbot_lab.sim.batch)
+#: most robots one batch task of a sweep runs on a cluster (rrbot_lab.sim.batch), and
+#: serially (a batch keeps every robot's trajectory: ~100 MB per 1000 robots of 15 s)
 MAX_BATCH = 256
+MAX_SERIAL_BATCH = 1000
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -313,12 +315,13 @@ def run_cases(exp_id: str, backend: str, controller: str | None, cases: list, ti
 
 
 def batch_chunks(n: int, *, jobs: int | None, scheduler: str | None) -> int:
-    """Robots per batch task: the whole set serially; about two batches per local worker;
-    at most :data:`MAX_BATCH` robots a task (an external cluster balances them)."""
+    """Robots per batch task: serially all (at most :data:`MAX_SERIAL_BATCH`); about two
+    batches per local worker, at most :data:`MAX_BATCH` robots a task (an external
+    cluster balances them)."""
     import os
 
     if scheduler is None and jobs == 1:
-        return max(1, n)
+        return max(1, min(n, MAX_SERIAL_BATCH))
     slots = (jobs or os.cpu_count() or 1) if scheduler is None else 4
     return int(max(1, min(MAX_BATCH, math.ceil(n / (2 * slots)))))
 
