@@ -12,9 +12,11 @@ topic                              from                                         
 
 Every number comes from the shipped ``rrbot.gazebo`` (:mod:`.sensor_specs`)
 and the URDF (the sensors' links); the world they see is rrbot.world's
-(:mod:`.sensor_scene`). The camera and laser render only while someone
-subscribes, as the gazebo_ros plugins do, so an unwatched sensor costs
-nothing; ``--no-…`` also removes the topics (and, for tf, the process).
+(:mod:`.sensor_scene`). All topics are published by the simulator's
+``/gazebo`` node, as in Gazebo. The camera and laser work only while someone
+subscribes, as the gazebo_ros plugins do, so an unwatched sensor costs nothing
+(the camera's rendering process starts with its first subscriber); ``--no-…``
+also removes the topics (and, for tf, the robot_state_publisher process).
 
 When
 ----
@@ -148,7 +150,7 @@ class SensorSuite:
             from .camera import CameraProcess
 
             self._work = Path(tempfile.mkdtemp(prefix="rrbot-camera-"))
-            self.camera = CameraProcess(scene.to_xml(), gazebo=options.gazebo,
+            self.camera = CameraProcess(cam, scene.to_xml(), gazebo=options.gazebo,
                                         seed=options.seed, work=self._work)
             self._camera_when = _Schedule(cam.update_rate, dt)
             notes.append(f"camera {cam.image_topic} ({cam.width}x{cam.height}, "
