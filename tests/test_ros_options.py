@@ -115,6 +115,7 @@ def test_own_master_started_and_gone_with_the_node(tmp_path):
     (["--controllers", "turbo"], "--controllers 'turbo': unknown controller 'turbo'"),
     (["--controllers", "joint1_position_controller,nope"], "unknown controller 'nope'"),
     (["--world-rate", "47"], "--world-rate 47 Hz is not a whole number"),
+    (["--namespace", "2x"], "--namespace '2x' must be a ROS name"),
 ])
 def test_bad_options_are_one_line_errors(args, says, tmp_path):
     out = subprocess.run([sys.executable, "-m", "rrbot_lab.ros.node", *args],
@@ -160,6 +161,44 @@ def test_print_env_lets_the_system_python_import_gazebo_msgs(tmp_path):
     assert "---" in shown and "controller_manager_msgs/ControllerState[] controller" in shown
 
 
+def test_a_second_simulator_under_a_namespace_runs_beside_the_first(ros):  # noqa: F811
+    import rosgraph
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    first = ros.start_sim("--rtf", "5", "--no-camera", "--no-laser", "--no-tf")
+    second = ros.spawn([sys.executable, "-m", "rrbot_lab.ros.node", "--rtf", "5",
+                        "--namespace", "two"], name="sim-two")
+    master = rosgraph.Master("/rrbot_test")
+    try:
+        wait_until(lambda: "/two/gazebo/reset_world" in {s[0] for s in master.getSystemState()[2]}
+                   or not second.alive(), 30, "the second simulator")
+        assert second.alive(), second.stderr()
+        nodes = {n for kind in master.getSystemState() for _, ns_ in kind for n in ns_}
+        assert {"/gazebo", "/two/gazebo"} <= nodes
+        types = dict(master.getTopicTypes())
+        for t in ("/two/clock", "/two/rrbot/joint_states", "/two/gazebo/link_states"):
+            assert t in types, t
+        rospy = ros.rospy
+        # an effort on the second's topic moves the second's joint 2, not the first's
+        pub = rospy.Publisher("/two/rrbot/joint2_effort_controller/command", Float64,
+                              queue_size=1, latch=True)
+        pub.publish(3.0)
+        wait_until(lambda: rospy.wait_for_message("/two/rrbot/joint_states", JointState,
+                                                  timeout=5).effort[1] == 3.0, 20,
+                   "the second's effort")
+        assert rospy.wait_for_message("/rrbot/joint_states", JointState,
+                                      timeout=5).effort[1] == 0.0
+        w = rospy.ServiceProxy("/two/gazebo/get_world_properties",
+                               ros.gz.GetWorldProperties)()
+        assert w.success and list(w.model_names) == ["ground_plane", "rrbot"]
+        assert first.alive() and second.alive()
+        pub.unregister()
+    finally:
+        second.stop()
+        ros.stop_sim()
+
+
 def test_help_says_how_the_master_is_chosen():
     out = subprocess.run([sys.executable, "-m", "rrbot_lab.ros.node", "--help"],
                          capture_output=True, text=True, timeout=60)
@@ -167,6 +206,7 @@ def test_help_says_how_the_master_is_chosen():
     text = " ".join(out.stdout.split())
     assert "uses the master answering at $ROS_MASTER_URI (default http://127.0.0.1:11311)" in text
     assert "starts one in its own process" in text and "refuses to start" in text
+    assert "unless --namespace NS puts it beside the first" in text
     assert "--controllers effort|position|velocity|NAMES" in text
 
 

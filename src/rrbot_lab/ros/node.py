@@ -145,6 +145,16 @@ def _nonneg(text: str) -> float:
     return v
 
 
+def _namespace(text: str) -> str:
+    name = text.strip().strip("/")
+    if not name or not all(p and (p[0].isalpha()) and p.replace("_", "").isalnum()
+                           for p in name.split("/")):
+        raise argparse.ArgumentTypeError(f"--namespace {text!r} must be a ROS name like 'two' "
+                                         "or 'lab/two' (letters, digits, _; starting with a "
+                                         "letter)")
+    return "/" + name
+
+
 def _limit(text: str) -> tuple[float, float]:
     parts = text.replace(" ", "").split(",")
     try:
@@ -217,6 +227,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="/gazebo/link_states and model_states rate, Hz of sim time "
                              "(default: every physics step, as Gazebo; published only while "
                              "someone subscribes; 0: off)")
+    parser.add_argument("--namespace", type=_namespace, default=None, metavar="NS",
+                        help="run beside another simulator on the same master: node /NS/gazebo, "
+                             "and every topic, service and parameter under /NS (/NS/clock, "
+                             "/NS/rrbot/joint_states, /NS/gazebo/…, /NS/rrbot/controller_manager"
+                             "/…; /use_sim_time stays global); a client remaps the names it "
+                             "uses (e.g. /clock:=/NS/clock /rrbot/joint_states:=/NS/rrbot/"
+                             "joint_states). Camera, laser and tf are off under a namespace")
     parser.add_argument("--print-env", action="store_true",
                         help="print the shell lines that let any python3 import gazebo_msgs and "
                              "controller_manager_msgs, rosmsg/rossrv show them, and reach this "
@@ -227,8 +244,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "http://127.0.0.1:11311). When none answers there (and the URI is on 127.0.0.1) it "
         "starts one in its own process, bound to 127.0.0.1, which lives as long as rrbot ros "
         "does. On a master where a simulator (node /gazebo) already runs, rrbot ros refuses to "
-        "start and names it: a second node of the same name would make the master shut the "
-        "first one down.")
+        "start and names it (a second node of the same name would make the master shut the "
+        "first one down), unless --namespace NS puts it beside the first.")
     del master
     parser.add_argument("--example-client", action="store_true",
                         help="print the path of a student-style rospy LQR script (runs with the "
@@ -378,7 +395,7 @@ class SimNode:
                  trajectory: str | Path | None = None, progress: bool = False,
                  lockstep: float | None = None, delay: float = 0.0,
                  controllers: tuple[str, ...] | None = None,
-                 world_rate: float | None = None) -> None:
+                 world_rate: float | None = None, namespace: str = "") -> None:
         import rospy
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
@@ -446,48 +463,52 @@ class SimNode:
 
         # parameters clients read: set them after init_node so this node keeps wall time
         rospy.set_param("/use_sim_time", True)
-        rospy.set_param("/robot_description", urdf_text)
+        # --namespace NS: every name of this simulator under /NS (but /use_sim_time)
+        ns = self.namespace = namespace.rstrip("/")
+        self._cmd_topics = tuple(ns + t for t in COMMAND_TOPICS)
+        srv = {k: ns + v for k, v in SERVICES.items()}
+        rospy.set_param(f"{ns}/robot_description", urdf_text)
         # no Nagle delay even for subscribers that do not ask for TCP_NODELAY
-        self.pub_js = rospy.Publisher(JOINT_STATES_TOPIC, JointState, queue_size=50,
+        self.pub_js = rospy.Publisher(ns + JOINT_STATES_TOPIC, JointState, queue_size=50,
                                       tcp_nodelay=True)
-        self.pub_clock = rospy.Publisher("/clock", Clock, queue_size=50, tcp_nodelay=True)
+        self.pub_clock = rospy.Publisher(f"{ns}/clock", Clock, queue_size=50, tcp_nodelay=True)
         self._subs = [rospy.Subscriber(topic, Float64, self._on_command, callback_args=i,
                                        queue_size=10, tcp_nodelay=True)
-                      for i, topic in enumerate(COMMAND_TOPICS)]
+                      for i, topic in enumerate(self._cmd_topics)]
         # ros_control as rrbot_control configured it (ros/ros_control.py); None: effort only,
         # no controller manager (the node as it was before)
         self._control = None
         if controllers is not None:
             from .ros_control import RosControl
 
-            self._control = RosControl(self, joints=JOINT_NAMES, namespace="/rrbot",
-                                       start=controllers, effort_topics=COMMAND_TOPICS)
+            self._control = RosControl(self, joints=JOINT_NAMES, namespace=f"{ns}/rrbot",
+                                       start=controllers, effort_topics=self._cmd_topics)
         # gazebo_ros_api_plugin's world topics and services (ros/world.py)
         from .world import GazeboWorld
 
         steps = (1 if world_rate is None else None if world_rate == 0
                  else _check_grid(world_rate, self.dt, "--world-rate"))
         self._world = GazeboWorld(robot, lock=self._lock, gz=(self._gz_msg, gz), steps=steps,
-                                  physics=self)
+                                  physics=self, prefix=f"{ns}/gazebo")
         self._srvs = [
-            rospy.Service(SERVICES["set_model_configuration"], gz.SetModelConfiguration,
+            rospy.Service(srv["set_model_configuration"], gz.SetModelConfiguration,
                           self._srv_set_configuration),
-            rospy.Service(SERVICES["apply_joint_effort"], gz.ApplyJointEffort,
+            rospy.Service(srv["apply_joint_effort"], gz.ApplyJointEffort,
                           self._srv_apply_effort),
-            rospy.Service(SERVICES["clear_joint_forces"], gz.JointRequest,
+            rospy.Service(srv["clear_joint_forces"], gz.JointRequest,
                           self._srv_clear_forces),
-            rospy.Service(SERVICES["get_joint_properties"], gz.GetJointProperties,
+            rospy.Service(srv["get_joint_properties"], gz.GetJointProperties,
                           self._srv_joint_properties),
-            rospy.Service(SERVICES["pause_physics"], Empty, self._srv_pause),
-            rospy.Service(SERVICES["unpause_physics"], Empty, self._srv_unpause),
-            rospy.Service(SERVICES["reset_simulation"], Empty, self._srv_reset_simulation),
-            rospy.Service(SERVICES["reset_world"], Empty, self._srv_reset_world),
+            rospy.Service(srv["pause_physics"], Empty, self._srv_pause),
+            rospy.Service(srv["unpause_physics"], Empty, self._srv_unpause),
+            rospy.Service(srv["reset_simulation"], Empty, self._srv_reset_simulation),
+            rospy.Service(srv["reset_world"], Empty, self._srv_reset_world),
         ]
 
     # ----- wire input ---------------------------------------------------------------------
     def _on_command(self, msg, i: int) -> None:
         """An effort command for joint i: keep it (held) unless it is not a finite number."""
-        if self._control is not None and not self._control.effort_running(COMMAND_TOPICS[i]):
+        if self._control is not None and not self._control.effort_running(self._cmd_topics[i]):
             return  # its controller is stopped: warned once (ros/ros_control.py)
         v = msg.data
         if not math.isfinite(v):
@@ -949,13 +970,24 @@ def run(args: argparse.Namespace) -> int:
     except MasterError as exc:
         print(f"rrbot ros: error: {exc}", file=sys.stderr)
         return 2
-    first = None if own else running_simulator(os.environ["ROS_MASTER_URI"], "/gazebo")
+    ns = getattr(args, "namespace", None) or ""
+    first = None if own else running_simulator(os.environ["ROS_MASTER_URI"], f"{ns}/gazebo")
     if first is not None:
         print(f"rrbot ros: error: a simulator already runs on {os.environ['ROS_MASTER_URI']}: "
-              f"{first}; a second node /gazebo would make the master shut it down; stop it "
-              "first or use another master (ROS_MASTER_URI=http://127.0.0.1:PORT)",
-              file=sys.stderr)
+              f"{first}; a second node {ns}/gazebo would make the master shut it down; stop "
+              "it, run this one beside it with --namespace NS, or use another master "
+              "(ROS_MASTER_URI=http://127.0.0.1:PORT)", file=sys.stderr)
         return 2
+    if ns:
+        # the node's own name (/NS/gazebo); every topic and service name is prefixed by hand.
+        # rospy reads ROS_NAMESPACE when it is first imported, which is just below
+        if "rospy" in sys.modules:
+            print("rrbot ros: error: --namespace needs rospy not imported yet (internal)",
+                  file=sys.stderr)
+            return 2
+        os.environ["ROS_NAMESPACE"] = ns
+        for opt in ("no_camera", "no_laser", "no_tf"):
+            setattr(args, opt, True)  # the sensors' names are not namespaced (yet)
     import rospy
 
     node = None
@@ -980,7 +1012,7 @@ def run(args: argparse.Namespace) -> int:
                        paused=args.paused, duration=args.duration, record=args.record,
                        trajectory=args.trajectory, progress=args.progress,
                        lockstep=args.lockstep, delay=delay, controllers=controllers,
-                       world_rate=getattr(args, "world_rate", None))
+                       world_rate=getattr(args, "world_rate", None), namespace=ns)
         from .sensors import SensorSuite, sensor_options
 
         node.sensors = SensorSuite(robot, options=sensor_options(args))
