@@ -116,6 +116,8 @@ def test_own_master_started_and_gone_with_the_node(tmp_path):
     (["--controllers", "joint1_position_controller,nope"], "unknown controller 'nope'"),
     (["--world-rate", "47"], "--world-rate 47 Hz is not a whole number"),
     (["--namespace", "2x"], "--namespace '2x' must be a ROS name"),
+    (["--controllers", "joint1_position_controller,joint1_effort_controller"],
+     "both command joint1 (ros_control's resource conflict)"),
 ])
 def test_bad_options_are_one_line_errors(args, says, tmp_path):
     out = subprocess.run([sys.executable, "-m", "rrbot_lab.ros.node", *args],

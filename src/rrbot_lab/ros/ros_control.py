@@ -84,6 +84,16 @@ def resolve_controllers(spec: str, known: Sequence[str]) -> tuple[str, ...]:
         raise ValueError(f"--controllers {spec!r}: {what}; use {'|'.join(CONTROLLER_SETS)} "
                          "or controller names (comma-separated) from "
                          f"rrbot_control.yaml: {', '.join(known)}")
+    # ros_control's resource check, before anything starts: one controller per joint
+    config = controller_params().get("rrbot", {})
+    owner: dict[str, str] = {}
+    for n in names:
+        joint = (config.get(n) or {}).get("joint")
+        if joint in owner:
+            raise ValueError(f"--controllers {spec!r}: {owner[joint]} and {n} both command "
+                             f"{joint} (ros_control's resource conflict); start one per joint")
+        if joint is not None:
+            owner[joint] = n
     return names
 
 
