@@ -55,6 +55,8 @@ def lab(*extra: str, src: Path | None = None) -> dict:
         except OSError:
             raise SystemExit(f"rrbot lab wrote no summary.json:\n{p.stderr[-2000:]}") from None
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    print(f"  ({'baseline' if src else 'this tree'}: {wall:.1f} s wall, {cpu:.1f} CPU s)",
+          flush=True)
     return {"wall": wall, "cpu": cpu, "summary": summary}
 
 
