@@ -97,6 +97,7 @@ def main():
         return before[-1] if before else (None, None)
 
     results = {"configs": []}
+    no_camera = False
     for c in cfg["configs"]:
         for p, u in zip(pubs, c["u"]):
             p.publish(float(u))
@@ -111,8 +112,9 @@ def main():
             with lock:
                 scan = next(((s, m) for s, m in scans if s > after), None)
                 imgs = [(s, m) for s, m in images if s > after][:2]
-            if scan is not None and len(imgs) == 2:
+            if scan is not None and (len(imgs) == 2 or (no_camera and not img_stamps)):
                 break
+        no_camera = not img_stamps  # none at all so far: no GL for the camera, do not wait
         rec = {"q_set": c["q"], "set_ok": ok}
         if scan is not None:
             s, m = scan

@@ -245,6 +245,16 @@ def image(probe, key: str) -> np.ndarray:
     return np.load(f"{probe['_out']}.{key}.npy")
 
 
+@pytest.fixture
+def camera(probe, graph, require_gl):
+    """The probe's results, after skipping (failing under RRBOT_REQUIRE_GL=1) without GL."""
+    if not probe["img_stamps"]:
+        said = [ln for ln in graph["sim"].stderr().splitlines() if "camera off" in ln]
+        if said:
+            require_gl(said[-1])
+    return probe
+
+
 # ----- tf -----------------------------------------------------------------------------------
 def test_tf_matches_forward_kinematics_from_the_urdf(probe):
     for rec in probe["configs"]:
@@ -307,9 +317,9 @@ def test_laser_stamps_are_every_25_ms_of_sim_time(probe):
 
 
 # ----- camera -------------------------------------------------------------------------------
-def test_camera_info_as_gazebo_ros_camera_computes_it(probe):
+def test_camera_info_as_gazebo_ros_camera_computes_it(camera):
     gz = gazebo_numbers()
-    info = probe["camera_info"]
+    info = camera["camera_info"]
     f = gz["width"] / (2 * math.tan(gz["hfov"] / 2))  # gazebo_ros_camera_utils.cpp
     cx, cy = (gz["width"] + 1) / 2, (gz["height"] + 1) / 2
     assert f == pytest.approx(476.7014, abs=1e-4)
@@ -318,7 +328,7 @@ def test_camera_info_as_gazebo_ros_camera_computes_it(probe):
     assert info["R"] == [1, 0, 0, 0, 1, 0, 0, 0, 1] and info["D"] == [0] * 5
     assert (info["width"], info["height"]) == (gz["width"], gz["height"])
     assert info["frame_id"] == "camera_link_optical" and info["distortion_model"] == "plumb_bob"
-    assert info["stamp"] in probe["img_stamps"]  # published alongside an image
+    assert info["stamp"] in camera["img_stamps"]  # published alongside an image
 
 
 def ground_rows(q, gz) -> np.ndarray:
@@ -334,9 +344,9 @@ def ground_rows(q, gz) -> np.ndarray:
     return out
 
 
-def test_camera_image_shows_the_scene_from_the_urdf_camera(probe):
+def test_camera_image_shows_the_scene_from_the_urdf_camera(camera):
     gz = gazebo_numbers()
-    for rec in probe["configs"]:
+    for rec in camera["configs"]:
         assert len(rec["images"]) == 2, rec["q_set"]
         for im in rec["images"]:
             assert (im["encoding"], im["frame_id"]) == ("rgb8", "camera_link_optical")
@@ -346,8 +356,8 @@ def test_camera_image_shows_the_scene_from_the_urdf_camera(probe):
             # held there (upright is unstable: the 1e-5 kg camera's offset tips it slowly)
             assert np.allclose(im["q"], rec["q_set"], atol=0.02)
     boundary = {}
-    for rec in probe["configs"][:3]:
-        img = image(probe, rec["images"][0]["key"])
+    for rec in camera["configs"][:3]:
+        img = image(camera, rec["images"][0]["key"])
         want = ground_rows(rec["images"][0]["q"], gz)  # the pose ≤ 20 ms before the image
         assert 50 < want.sum() < gz["height"] - 50  # sky and ground both in view
         col = img[:, gz["width"] // 2 - 1: gz["width"] // 2 + 2, :].astype(float).mean(axis=(1, 2))
@@ -361,10 +371,10 @@ def test_camera_image_shows_the_scene_from_the_urdf_camera(probe):
     assert ground_rows(CONFIGS[2], gz)[0] and not ground_rows(CONFIGS[2], gz)[-1]
 
 
-def test_camera_image_changes_with_the_arm_well_above_noise(probe):
+def test_camera_image_changes_with_the_arm_well_above_noise(camera):
     gz = gazebo_numbers()
-    a0, a1 = (image(probe, im["key"]).astype(float) for im in probe["configs"][0]["images"])
-    b = image(probe, probe["configs"][1]["images"][0]["key"]).astype(float)
+    a0, a1 = (image(camera, im["key"]).astype(float) for im in camera["configs"][0]["images"])
+    b = image(camera, camera["configs"][1]["images"][0]["key"]).astype(float)
     same = np.abs(a0 - a1).mean()  # two frames of one pose: noise only
     moved = np.abs(a0 - b).mean()
     # per-pixel N(0, σ) added to [0, 1] colours: mean |difference| of two frames 2σ/√π · 255
@@ -372,15 +382,15 @@ def test_camera_image_changes_with_the_arm_well_above_noise(probe):
     assert moved > 5 * same
 
 
-def test_camera_stamps_follow_the_30_hz_schedule_of_sim_time(probe):
+def test_camera_stamps_follow_the_30_hz_schedule_of_sim_time(camera):
     gz = gazebo_numbers()
-    s = np.array(probe["img_stamps"], dtype=np.int64)
+    s = np.array(camera["img_stamps"], dtype=np.int64)
     assert len(s) >= 10
     ms = s // 1_000_000
     assert np.all(s % 1_000_000 == 0)  # physics steps of 1 ms
     n = np.floor(ms * gz["cam_rate"] / 1000 + 1e-9)
     assert np.array_equal(np.ceil(n * 1000 / gz["cam_rate"] - 1e-9), ms)  # first step ≥ n/30 s
-    assert np.all(np.diff(s) > 0) and s[-1] <= probe["clock_end"] + CLOCK_NS
+    assert np.all(np.diff(s) > 0) and s[-1] <= camera["clock_end"] + CLOCK_NS
 
 
 # ----- rosout -------------------------------------------------------------------------------
