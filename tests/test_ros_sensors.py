@@ -504,3 +504,18 @@ def test_no_camera_no_laser_no_tf_remove_them(graph):
     finally:
         sim.stop(grace=5.0)
     assert sim.popen.returncode == 0, sim.stderr()[-800:]
+
+
+def test_sensor_schedule_is_drift_free_and_restarts_after_a_reset():
+    """Measurement n at the first 1 ms step with t ≥ n / rate; a reset starts over (no ROS)."""
+    from rrbot_lab.ros.sensors import _Schedule
+
+    def steps(rate, k0, k1, sched):
+        return [k for k in range(k0, k1) if sched.due(k * 0.001)]
+
+    cam = _Schedule(30.0, 0.001)
+    got = steps(30.0, 0, 1001, cam)
+    assert got[:4] == [34, 67, 100, 134]  # ceil(1000 n / 30)
+    assert len(got) == 30 and got[-1] == 1000  # 30 per simulated second, no drift
+    assert steps(30.0, 0, 101, cam) == [34, 67, 100]  # after reset_simulation (t back to 0)
+    assert steps(40.0, 0, 101, _Schedule(40.0, 0.001)) == [25, 50, 75, 100]

@@ -56,11 +56,19 @@ class SensorOptions:
 
 def add_sensor_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--no-camera``, ``--no-laser``, ``--no-tf`` to ``rrbot ros``'s parser."""
-    parser.add_argument("--no-camera", action="store_true",
-                        help="no /rrbot/camera1/image_raw + camera_info (MuJoCo rendering, "
-                             "800x800 at 30 Hz while subscribed)")
-    parser.add_argument("--no-laser", action="store_true",
-                        help="no /rrbot/laser/scan (720 ray casts at 40 Hz while subscribed)")
+    from ..errors import ParamsError
+    from .sensor_specs import camera_spec, laser_spec
+
+    try:  # the help states what rrbot.gazebo declares
+        cam, las = camera_spec(), laser_spec()
+        cam_text = (f"{cam.image_topic} + camera_info: MuJoCo rendering, {cam.width}x"
+                    f"{cam.height} at {cam.update_rate:g} Hz while subscribed")
+        las_text = (f"{las.topic}: {las.count} ray casts at {las.update_rate:g} Hz while "
+                    "subscribed")
+    except ParamsError:
+        cam_text, las_text = "the camera", "the laser"
+    parser.add_argument("--no-camera", action="store_true", help=f"no {cam_text}")
+    parser.add_argument("--no-laser", action="store_true", help=f"no {las_text}")
     parser.add_argument("--no-tf", action="store_true",
                         help="no /tf, /tf_static (do not start robot_state_publisher)")
 
