@@ -142,6 +142,8 @@ def batched(n_subs: int) -> None:
                 subs.append(p)
             n_cases = len(load_cases(default_robots(assignment)))
             times, tests = {}, {}
+            grade(assignment, subs[:1], out=tmp / f"{assignment}warm", jobs=1, progress=False,
+                  force=True, options=GradeOptions(figures=False))  # imports, caches: untimed
             for on in (False, True):
                 settings = GradeSettings(**{key: on}) if key == "batch_students" else \
                     GradeSettings(batch=on)
