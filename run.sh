@@ -16,9 +16,10 @@ if [ ! -f "$VENV/.installed" ] || [ pyproject.toml -nt "$VENV/.installed" ]; the
   # (this machine's pip.conf may name local indexes that do not exist: hide that noise)
   "$VENV/bin/pip" install -q --upgrade pip 2>&1 | { grep -v "WARNING: Location" >&2 || true; }
   "$VENV/bin/pip" install -q -e '.[test]' 2>&1 | { grep -v "WARNING: Location" >&2 || true; }
-  bash scripts/link-system-ros.sh "$VENV"
   touch "$VENV/.installed"
 fi
+# (every time: Debian packages installed since the venv was made become visible)
+bash scripts/link-system-ros.sh "$VENV"
 export OPENBLAS_NUM_THREADS=1
 cmd=${1:-lab}
 shift || true

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Let the venv see Debian's ROS 1 Python packages (rospy, genpy, std_msgs, ...)
-# through a .pth file naming /usr/lib/python3/dist-packages, placed last on
-# sys.path so the venv's own numpy etc. win. Usage: link-system-ros.sh [VENV]
+# through a .pth file, placed last on sys.path, naming VENV/system-ros: links to the
+# modules of /usr/lib/python3/dist-packages the venv lacks (its own numpy, matplotlib
+# etc. win). Usage: link-system-ros.sh [VENV]
 #
 # Debian's ROS packages are built for the system python3 (3.11 on bookworm);
 # a venv of another minor version would import them but their compiled parts
@@ -17,7 +18,42 @@ if [ ! -d "$SYS_DIST" ]; then
   [ "${RRBOT_REQUIRE_ROS:-0}" = 1 ] && exit 1
   exit 0
 fi
-echo "$SYS_DIST" > "$SITE/zz-system-ros.pth"
+# Not the whole folder: a regular package there beats a namespace package of the venv's
+# wherever it sits on sys.path (Debian's mpl_toolkits/__init__.py hid the venv's
+# matplotlib's mpl_toolkits: "Unable to import Axes3D"). So the venv sees a folder of
+# links to the system's top-level modules that the venv does not have itself, rebuilt
+# on every ./run.sh so Debian packages installed later appear.
+"$VENV/bin/python" - "$SYS_DIST" "$SITE" "$VENV/system-ros" <<'PY'
+import re, shutil, sys
+from pathlib import Path
+
+sys_dist, site, farm = (Path(a) for a in sys.argv[1:4])
+
+
+def top_name(entry: Path) -> str | None:
+    """The import (or distribution) name an entry of a site folder provides."""
+    name = entry.name
+    if name in ("__pycache__",) or name.endswith(".pth"):
+        return None
+    if name.endswith((".dist-info", ".egg-info")):
+        return "dist:" + re.split(r"[-.]", name)[0].lower().replace("_", "-")
+    if name.endswith(".egg-link"):
+        return None
+    return re.sub(r"(\.cpython-[^.]*|\.abi3)?\.(py|so)$", "", name)
+
+
+own = {top_name(e) for e in site.iterdir()} - {None}
+tmp = farm.with_name(farm.name + ".tmp")
+shutil.rmtree(tmp, ignore_errors=True)
+tmp.mkdir()
+for entry in sys_dist.iterdir():
+    key = top_name(entry)
+    if key is not None and key not in own:
+        (tmp / entry.name).symlink_to(entry)
+shutil.rmtree(farm, ignore_errors=True)
+tmp.rename(farm)
+PY
+echo "$(cd "$VENV/system-ros" && pwd)" > "$SITE/zz-system-ros.pth"
 venv_ver=$("$VENV/bin/python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')
 if [ -x /usr/bin/python3 ]; then
   sys_ver=$(/usr/bin/python3 -c 'import sys; print("%d.%d" % sys.version_info[:2])')
