@@ -31,7 +31,9 @@ RTF = 5.0
 
 @pytest.fixture(scope="module")
 def sim(ros):  # noqa: F811
-    proc = ros.start_sim("--rtf", str(RTF))
+    # camera, laser and tf are test_ros_sensors.py's: off here, so the 2-core machine's load
+    # does not decide whether a rospy client answers in time at RTF 5
+    proc = ros.start_sim("--rtf", str(RTF), "--no-camera", "--no-laser", "--no-tf")
     yield proc
     ros.stop_sim()
 
