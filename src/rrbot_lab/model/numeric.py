@@ -24,6 +24,8 @@ __all__ = ["RobotModel", "generated", "wrap"]
 
 def wrap(angle: np.ndarray | float) -> np.ndarray | float:
     """Wrap angles to (−π, π] (DESIGN.md error convention)."""
+    if isinstance(angle, float | int):  # the scalar hot path: Python's % is NumPy's mod
+        return math.pi - (math.pi - angle) % (2 * math.pi)
     a = np.asarray(angle, dtype=float)
     w = np.pi - np.mod(np.pi - a, 2 * np.pi)
     return float(w) if np.ndim(w) == 0 else w
