@@ -305,8 +305,10 @@ class _PhysicsPlants:
                                    chunk_size=max(1, len(idx) // (5 * self.nthread)))
         end = out[:, -1]
         self.state[idx] = end
-        bad = ~np.all(np.isfinite(end), axis=1)
-        self.rerun[idx[bad]] = True  # MuJoCo's own words for it come from the single run
+        # a robot blowing up: MuJoCo may have warned inside the interval (the single run then
+        # says MuJoCo's words), so its own single run tells how it ended, exactly
+        bad = ~np.all(np.abs(end[:, 1:5]) <= DIVERGENCE_LIMIT, axis=1)
+        self.rerun[idx[bad]] = True
 
     def meta(self, i: int) -> dict:
         from .physics import PhysicsPlant
