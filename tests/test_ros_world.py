@@ -270,14 +270,39 @@ def test_physics_properties(ros, sim):  # noqa: F811
                      gravity=props.gravity, **req).success
         assert _call(ros, "get_physics_properties",
                      gz.GetPhysicsProperties).max_update_rate == pytest.approx(2000)
+        # a finer step: the same sim time, joint_states still every 20 ms of it
+        ros.call("pause_physics")
+        fine = _call(ros, "set_physics_properties", gz.SetPhysicsProperties,
+                     gravity=props.gravity, **dict(req, time_step=0.0005))
+        assert fine.success, fine.status_message
+        now = _call(ros, "get_physics_properties", gz.GetPhysicsProperties)
+        assert now.time_step == 0.0005 and now.max_update_rate == pytest.approx(2000)
+        from sensor_msgs.msg import JointState
+
+        stamps = []
+        sub = ros.rospy.Subscriber("/rrbot/joint_states", JointState,
+                                   lambda m: stamps.append(m.header.stamp.to_sec()))
+        try:
+            wait_until(lambda: sub.get_num_connections() >= 1, 10, "joint_states")
+            ros.call("unpause_physics")
+            wait_until(lambda: len(stamps) >= 20, 20, "joint_states at the new step")
+        finally:
+            sub.unregister()
+            ros.call("pause_physics")
+        assert np.diff(stamps[1:]) == pytest.approx(0.02, abs=1e-8)  # stamps in whole ns
+        # 3 ms: 50 Hz joint_states would not be a whole number of steps
         bad = _call(ros, "set_physics_properties", gz.SetPhysicsProperties,
-                    gravity=props.gravity, **dict(req, time_step=0.002))
-        assert not bad.success and "--timestep" in bad.status_message
+                    gravity=props.gravity, **dict(req, time_step=0.003))
+        assert not bad.success and "not a whole number of 0.003 s" in bad.status_message
+        assert _call(ros, "get_physics_properties", gz.GetPhysicsProperties).time_step == 0.0005
     finally:
+        ros.call("pause_physics")
+        ros.call("reset_simulation")  # t = 0: a whole number of any step
         req["max_update_rate"] = 5000.0
-        _call(ros, "set_physics_properties", gz.SetPhysicsProperties, gravity=props.gravity,
-              **req)
+        back = _call(ros, "set_physics_properties", gz.SetPhysicsProperties,
+                     gravity=props.gravity, **req)
         ros.call("unpause_physics")
+        assert back.success, back.status_message
 
 
 def test_apply_body_wrench_gives_the_statics_joint_torques(ros, sim):  # noqa: F811

@@ -691,6 +691,47 @@ class SimNode:
         self.rtf = float(rtf)
         self._anchor = True
 
+    def set_timestep(self, h: float) -> str | None:
+        """A new physics step, s (set_physics_properties' time_step); None, or why not.
+
+        The joint_states, clock and world rates and the command delay must stay whole
+        numbers of steps and the sim time a whole number of the new step; nothing may be
+        queued in steps of the old one (commands under way, apply_joint_effort,
+        apply_body_wrench). The caller holds the robot lock.
+        """
+        h = float(h)
+        if math.isfinite(h) and abs(h - self.dt) <= 1e-12 * self.dt:
+            return None
+        if not (math.isfinite(h) and h > 0):
+            return f"time_step {h!r} must be a number of seconds > 0"
+        try:
+            js = _check_grid(1.0 / (self.js_steps * self.dt), h, "joint_states")
+            clock = min(_check_grid(CLOCK_HZ, h, "the clock"), js)
+            world = self._world.steps
+            if world is not None and world > 1:
+                world = _check_grid(1.0 / (world * self.dt), h, "--world-rate")
+        except NodeError as exc:
+            return f"time_step {h:g} s: {exc}"
+        robot, t = self.robot, self.robot.time
+        steps, k = round(t / h), round(self._k * self.dt / h)
+        if abs(steps * h - t) > 1e-9 or abs(k * h - self._k * self.dt) > 1e-9:
+            return (f"time_step {h:g} s: the sim time {t:g} s is not a whole number of it; "
+                    "change it then (e.g. right after reset_simulation)")
+        d = round(self.delay / h)
+        if abs(d * h - self.delay) > 1e-12:
+            return (f"time_step {h:g} s: the command delay {self.delay:g} s is not a whole "
+                    "number of it")
+        if self._pending or robot._jobs or self._world.jobs:  # counted in old steps
+            return (f"time_step {h:g} s: commands, joint efforts or body wrenches are queued; "
+                    "clear them (clear_joint_forces, clear_body_wrenches) first")
+        robot.model.opt.timestep = h
+        robot.timestep = h
+        robot._steps = steps  # PhysicsRobot.time = steps × timestep stays the same
+        self.dt, self.js_steps, self.clock_steps, self.delay_steps, self._k = h, js, clock, d, k
+        self._world.steps = world
+        self._anchor = True
+        return None
+
     # ----- output -------------------------------------------------------------------------
     def _stamp(self):
         return self._rospy.Time.from_sec(self.robot.time)

@@ -68,10 +68,11 @@ model (``world->ModelByIndex(i)``), each model's links in their SDF order
 * ``set_physics_properties``: ``gravity`` (MuJoCo's, at once),
   ``max_update_rate`` (steps per wall second: real-time factor
   ``max_update_rate × time_step``; 0 = as fast as possible) and ``time_step``
-  only as it is (a new step would change the joint_states grid and the step
-  counts of queued commands; start ``rrbot ros --timestep`` instead); the ODE
-  settings are reported as Gazebo 11's defaults and changes are ignored (MuJoCo
-  has no ODE solver).
+  (MuJoCo's step; refused, with the reason, when the joint_states, clock or
+  world rate or the command delay would not be a whole number of steps, the sim
+  time is not a whole number of the new step, or commands, efforts or wrenches
+  are queued in old steps); the ODE settings are reported as Gazebo 11's
+  defaults and changes are ignored (MuJoCo has no ODE solver).
 """
 
 from __future__ import annotations
@@ -554,13 +555,9 @@ class GazeboWorld:
 
     def _set_physics(self, req):
         res = self.srv.SetPhysicsPropertiesResponse()
-        dt = self.physics.dt
         g = self._vec(req.gravity)
         bad = None
-        if not (math.isfinite(req.time_step) and abs(req.time_step - dt) <= 1e-12 * dt):
-            bad = (f"time_step {req.time_step:g} s: this simulator keeps its physics step "
-                   f"({dt:g} s) while running; start rrbot ros --timestep S for another")
-        elif not (math.isfinite(req.max_update_rate) and req.max_update_rate >= 0):
+        if not (math.isfinite(req.max_update_rate) and req.max_update_rate >= 0):
             bad = (f"max_update_rate {req.max_update_rate!r} must be a number >= 0 (Hz; 0: as "
                    "fast as possible)")
         elif not np.all(np.isfinite(g)):
@@ -569,9 +566,13 @@ class GazeboWorld:
             res.success, res.status_message = False, f"SetPhysicsProperties: {bad}"
             return res
         with self.lock:
+            why = self.physics.set_timestep(req.time_step)
+            if why is not None:
+                res.success, res.status_message = False, f"SetPhysicsProperties: {why}"
+                return res
             self.robot.model.opt.gravity[:] = g
             rate = float(req.max_update_rate)
-            self.physics.set_rtf(math.inf if rate == 0 else rate * dt)
+            self.physics.set_rtf(math.inf if rate == 0 else rate * self.physics.dt)
         res.success, res.status_message = True, "physics engine updated"
         return res
 
