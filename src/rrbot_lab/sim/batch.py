@@ -30,7 +30,12 @@ exactly (the same ``mj_step``); the model backend's equal them to rounding
 (NumPy's arithmetic instead of Python floats: last-bit differences that the
 integrator's error control keeps far below its tolerance), and the sampled
 model backend to the integrator's tolerance (the single run integrates each
-interval with the compiled kernel). A robot that meets anything unusual (its
+interval with the compiled kernel). A chaotic run (an arm spinning under a
+failing controller) amplifies any last-bit difference, so there the two
+trajectories part (both as accurate as the tolerance makes them) and such a
+robot's numbers, rarely its verdict, may differ; within a batch, a robot's
+result never depends on the other robots (batch of one = batch of N, bit
+for bit). A robot that meets anything unusual (its
 controller raised or returned garbage, MuJoCo flagged a bad state, the
 sampled model blew up between samples) is run again alone through
 :func:`~rrbot_lab.sim.core.simulate`, so its status and traceback are exactly
