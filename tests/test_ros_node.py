@@ -83,6 +83,9 @@ def test_parameters_topics_and_service_types(ros, sim):  # noqa: F811
             "pause_physics": "std_srvs/Empty", "unpause_physics": "std_srvs/Empty",
             "reset_simulation": "std_srvs/Empty", "reset_world": "std_srvs/Empty"}
     for name, typ in want.items():
+        # as a client does: wait for the registration (seen once to lag the readiness
+        # marker reset_world by a moment in a full run under load), then ask its type
+        rospy.wait_for_service(f"/gazebo/{name}", timeout=10)
         assert rosservice.get_service_type(f"/gazebo/{name}") == typ
 
 
