@@ -12,7 +12,9 @@ same run:
 * physics robot, N = 100 (sweep's default distribution: parameters, noise,
   delay, torque noise, an impulse), sequential on all of them;
 * model backend, sampled at 50 Hz (the sweep's model runs with noise or delay),
-  N = 200, sequential on a subset scaled likewise.
+  N = 200, sequential on a subset scaled likewise: the robots' intervals through
+  the compiled kernel (identical results, the default) and through the NumPy
+  batch integrator.
 
 Each line prints both times, the ratio and whether the pass/fail verdicts
 (and, on physics, the whole reports) agree. Robots are drawn from the sweep's
@@ -52,13 +54,14 @@ def _noop(x: int) -> int:
 
 # ----- part "robots": batched against sequential ----------------------------------------------
 def _compare(label: str, exp_id: str, backend: str, n: int, n_seq: int, spread: str | None,
-             timing: Timing | None) -> None:
+             timing: Timing | None, backend_options: dict | None = None) -> None:
     exp = get(exp_id)
     cases = draw_cases(n, spread=parse_spread(spread), seed=2026, exp=exp)
     run_experiments(exp_id, cases[:2], backend=backend, timing=timing)  # warm caches
     run_experiment(exp_id, robot=cases[0][0], seed=cases[0][1], backend=backend, timing=timing)
     t0 = time.perf_counter()
-    batch = run_experiments(exp_id, cases, backend=backend, timing=timing)
+    batch = run_experiments(exp_id, cases, backend=backend, timing=timing,
+                            batch_options=backend_options)
     t_batch = time.perf_counter() - t0
     t0 = time.perf_counter()
     seq = [run_experiment(exp_id, robot=c, seed=s, backend=backend, timing=timing)
@@ -87,8 +90,10 @@ def part_robots(args) -> None:
              args.physics_n, None, None)
     _compare("a6-adaptive, physics (sweep spread)", "a6-adaptive", "physics", args.physics_n,
              args.physics_n, None, None)
-    _compare("a2-lqr, model, sampled 50 Hz", "a2-lqr", "model", args.sampled_n,
-             max(1, args.seq // 2), None, Timing.sampled(rate_hz=50.0))
+    for exact in (True, False):
+        _compare(f"a2-lqr, model, sampled 50 Hz, {'kernel' if exact else 'NumPy'}", "a2-lqr",
+                 "model", args.sampled_n, max(1, args.seq // 2), None,
+                 Timing.sampled(rate_hz=50.0), {"sampled_exact": exact})
 
 
 # ----- part "dask": serial vs LocalCluster ------------------------------------------------------

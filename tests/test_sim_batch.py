@@ -122,12 +122,18 @@ def test_physics_batch_equals_the_single_runs(exp_id):
         assert b.report == s.report
 
 
-def test_model_sampled_batch_equals_single_runs_to_tolerance():
-    """Sampled model: delays, noise, torque noise and impulses per robot, to 1e-7."""
+@pytest.mark.parametrize("exact", [True, False])
+def test_model_sampled_batch_equals_single_runs_to_tolerance(exact):
+    """Sampled model: delays, noise, torque noise and impulses per robot; the intervals
+    through the compiled kernel as alone (to rounding), or in the NumPy batch integrator
+    (to the integrator's tolerance)."""
     timing = Timing.sampled(rate_hz=50.0)
-    batch, single = _pair("a6-adaptive", SAMPLED_CASES, timing=timing, duration=3.0)
+    batch = run_experiments("a6-adaptive", SAMPLED_CASES, timing=timing, duration=3.0,
+                            batch_options={"sampled_exact": exact})
+    single = [run_experiment("a6-adaptive", robot=c, seed=s, timing=timing, duration=3.0)
+              for c, s in SAMPLED_CASES]
     for b, s in zip(batch, single, strict=True):
-        np.testing.assert_allclose(b.result.x, s.result.x, atol=1e-7)
+        np.testing.assert_allclose(b.result.x, s.result.x, atol=1e-10 if exact else 1e-7)
         np.testing.assert_allclose(b.result.u, s.result.u, atol=1e-5)
         np.testing.assert_allclose(b.result.signals["u_applied"],
                                    s.result.signals["u_applied"], atol=1e-5)

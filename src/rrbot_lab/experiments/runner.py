@@ -208,7 +208,7 @@ class _Prepared:
 
 
 def _prepare(exp_id, *, backend, params, options, controller, timing, x0, robot,
-             noise_std) -> _Prepared:
+             noise_std, memo: dict | None = None) -> _Prepared:
     """Resolve the experiment, robot, timing, start and controller of one run (no run)."""
     exp = exp_id if isinstance(exp_id, Experiment) else get(exp_id)
     case = robot or RobotCase()
@@ -241,7 +241,17 @@ def _prepare(exp_id, *, backend, params, options, controller, timing, x0, robot,
         design = {"controller": controller, "class": type(ctrl).__name__,
                   "options": _json(options)}
     else:
-        ctrl, design = designs.design(exp, design_params, options)  # remembered if equal
+        import copy
+
+        if memo is not None and memo.get("params") == design_params:
+            # a batch of cases with one design: a shallow copy of the untouched controller
+            # each (their state lives in the batch; reset gives each object its own)
+            ctrl, design = copy.copy(memo["ctrl"]), copy.deepcopy(memo["design"])
+        else:
+            ctrl, design = designs.design(exp, design_params, options)  # remembered if equal
+            if memo is not None:
+                memo.update(params=design_params, ctrl=copy.copy(ctrl),
+                            design=copy.deepcopy(design))
     if timing.is_sampled and ctrl.needs_acceleration and \
             type(ctrl).advance is Controller.advance:
         raise ControllerError(f"{type(ctrl).__name__} sets needs_acceleration, but sampled "
@@ -326,6 +336,7 @@ def run_experiments(
     batched: bool = True,
     return_exceptions: bool = False,
     controllers: list[Controller] | None = None,
+    batch_options: dict | None = None,
 ) -> list:
     """One experiment and one design on many robots: ``run_experiment`` per (case, seed), batched.
 
@@ -348,6 +359,9 @@ def run_experiments(
     controllers : list of Controller, optional
         One built controller per case (the grader's proxies of a sandboxed
         student's, answered together), instead of ``controller``.
+    batch_options : dict, optional
+        Extra keywords of :func:`rrbot_lab.sim.batch.simulate_batch` (``nthread``,
+        ``sampled_exact``).
     backend, params, options, controller, duration, saturate, timing, budget, backend_options
         As :func:`run_experiment`.
 
@@ -360,12 +374,13 @@ def run_experiments(
 
     out: list = [None] * len(cases)
     preps: dict[int, _Prepared] = {}
+    memo: dict = {}  # one design for cases with equal design parameters
     for i, (case, _) in enumerate(cases):
         try:
             preps[i] = _prepare(exp_id, backend=backend, params=params, options=options,
                                 controller=controller if controllers is None
                                 else controllers[i], timing=timing, x0=None, robot=case,
-                                noise_std=None)
+                                noise_std=None, memo=memo if batched else None)
         except Exception as exc:  # noqa: BLE001 - returned in its place when asked
             if not return_exceptions:
                 raise
@@ -410,7 +425,8 @@ def run_experiments(
                              noise_std=kwargs[i]["noise_std"], seed=kwargs[i]["seed"],
                              disturbances=kwargs[i]["disturbances"]) for i in idx]
         try:
-            results = simulate_batch(backend, [preps[i].ctrl for i in idx], robots, **common)
+            results = simulate_batch(backend, [preps[i].ctrl for i in idx], robots, **common,
+                                     **(batch_options or {}))
         except OptionError:  # a setting the batch cannot take: each case alone, its own error
             for i in idx:
                 alone(i)

@@ -17,8 +17,9 @@ for the built-in laws, one object per robot otherwise):
   an impulse splits a robot's run where its own impulse falls;
 * **model backend, sampled**: the core's sampled loop for all robots at once
   (measure, advance, output, zero-order hold, each robot's own transport
-  delay and impulse), the robot between events integrated by the same batch
-  integrator;
+  delay and impulse); between events each robot's interval goes through the
+  compiled kernel as in its single run (without a C compiler: all robots in
+  the batch integrator);
 * **physics backend**: the same sampled loop; between samples every robot's
   MuJoCo model steps in MuJoCo's multi-threaded ``mujoco.rollout`` (one
   ``MjModel`` per robot, its own torques per physics step: the held command,
@@ -28,10 +29,10 @@ for the built-in laws, one object per robot otherwise):
 Agreement with single runs: the physics backend's states are the single runs'
 exactly (the same ``mj_step``); the model backend's equal them to rounding
 (NumPy's arithmetic instead of Python floats: last-bit differences that the
-integrator's error control keeps far below its tolerance), and the sampled
-model backend to the integrator's tolerance (the single run integrates each
-interval with the compiled kernel). A chaotic run (an arm spinning under a
-failing controller) amplifies any last-bit difference, so there the two
+integrator's error control keeps far below its tolerance), and so does the
+sampled model backend (its intervals the single run's, its controllers
+vectorised; without the kernel, to the integrator's tolerance). A chaotic run
+(an arm spinning under a failing controller) amplifies any last-bit difference, so there the two
 trajectories part (both as accurate as the tolerance makes them) and such a
 robot's numbers, rarely its verdict, may differ; within a batch, a robot's
 result never depends on the other robots (batch of one = batch of N, bit
@@ -113,11 +114,15 @@ class _ModelPlants:
 
     backend = "model"
 
-    def __init__(self, robots: Sequence[BatchRobot], ode: dict, use_compiled: bool) -> None:
+    def __init__(self, robots: Sequence[BatchRobot], ode: dict, use_compiled: bool,
+                 exact: bool = True) -> None:
         from .model_backend import ModelPlant
 
+        self.exact = exact
         self.plants = [ModelPlant(r.params, noise_std=r.noise_std, seed=r.seed,
                                   use_compiled=use_compiled, ode=ode) for r in robots]
+        self.use_compiled = use_compiled
+        self.kernel = None
         self.ode = self.plants[0].ode
         self.n = len(self.plants)
         self.quantum = None
@@ -167,6 +172,13 @@ class _ModelPlants:
     def reset(self, X0: np.ndarray, n_samples: int) -> None:
         self.x = np.array(X0, dtype=float)
         self.held = np.zeros((self.n, 2))
+        self._t = [0.0] * self.n  # each robot's plant time (ModelPlant.run's t_eval)
+        self.kernel = None
+        if self.use_compiled and self.exact:
+            from ..model.ckernel import integrate_constant_torque, load
+
+            if load() is not None:
+                self.kernel = integrate_constant_torque
         self._noise = _pre_drawn([pl.noise for pl in self.plants], n_samples)
         o = self.ode
 
@@ -194,7 +206,30 @@ class _ModelPlants:
         return y[:, :2].copy() if positions_only else y
 
     def run(self, dt: np.ndarray, live: np.ndarray) -> None:
-        """Every robot in ``live`` for its own ``dt`` (N,) under its held torque."""
+        """Every robot in ``live`` for its own ``dt`` (N,) under its held torque.
+
+        With the compiled kernel (a C compiler here): each robot's interval through it,
+        exactly as its single run's ModelPlant.run (same kernel, same times); else all
+        robots at once through the NumPy batch integrator.
+        """
+        if self.kernel is not None:
+            o = self.ode
+            for i in np.flatnonzero(live).tolist():
+                pl = self.plants[i]
+                t0 = self._t[i]
+                res = self.kernel(pl.model._p, (float(self.held[i, 0]), float(self.held[i, 1])),
+                                  self.x[i].tolist(), np.array([t0, t0 + float(dt[i])]),
+                                  rtol=o["rtol"], atol=o["atol"], max_step=o["max_step"],
+                                  limit=DIVERGENCE_LIMIT)
+                _, S, status, stats = res
+                for k in pl._stats:
+                    pl._stats[k] += stats[k]
+                self._t[i] = t0 + float(dt[i])
+                if status != "ok":
+                    self.rerun[i] = True  # blew up between samples: its single run's words
+                    continue
+                self.x[i] = S[-1]
+            return
         solver = self._make()
         end = solver.integrate(np.zeros(self.n), dt, self.x, live)
         bad = live & (solver.stopped() | ~np.all(np.isfinite(end), axis=1))
@@ -366,17 +401,16 @@ def _continuous(plants: _ModelPlants, batch: ControllerBatch, X0, duration, limi
     needs_acc = batch.needs_acceleration
     wall0 = time.perf_counter()
 
-    subs: dict[bytes, ControllerBatch] = {}
+    last: list = [None, None]  # the integrator passes the same rows until the set changes
 
     def sub_batch(idx: np.ndarray) -> ControllerBatch:
-        key = idx.tobytes()
-        sub = subs.get(key)
-        if sub is None:
-            if len(subs) > 64:
-                subs.clear()
-            sub = subs[key] = batch.take(idx)
+        if idx is not last[0]:
+            sub = batch.take(idx)
             sub.active = np.ones(len(idx), dtype=bool)
-        sub.faults = {}
+            last[:] = [idx, sub]
+        sub = last[1]
+        if sub.faults:
+            sub.faults = {}
         return sub
 
     def fun(t, S, idx):
@@ -644,6 +678,7 @@ def simulate_batch(
     integrator: str = "euler",
     urdf=None,
     nthread: int | None = None,
+    sampled_exact: bool = True,
 ) -> list[SimResult]:
     """Run controller i on robot i for every i, together; the N single runs' results.
 
@@ -673,6 +708,11 @@ def simulate_batch(
         Physics backend: as :func:`~rrbot_lab.sim.physics.simulate_physics`.
     nthread : int, optional
         Physics backend: rollout threads (default: the CPUs).
+    sampled_exact : bool
+        Sampled model backend: each robot's intervals through the compiled kernel,
+        as its single run (identical results; the controllers still batched);
+        False: all robots' intervals in the NumPy batch integrator (faster for
+        large N; equal to the integrator's tolerance).
 
     Returns
     -------
@@ -723,7 +763,7 @@ def simulate_batch(
     wall0 = time.perf_counter()
     batch = batch_controllers(controllers)
     if backend == "model":
-        plants = _ModelPlants(robots, ode, use_compiled)
+        plants = _ModelPlants(robots, ode, use_compiled, exact=sampled_exact)
         if not sampled and plants.noisy.any():
             raise OptionError("measurement noise needs sampled timing (a noisy measurement is "
                               "taken per sample); use --timing sampled")

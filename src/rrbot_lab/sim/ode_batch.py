@@ -222,20 +222,29 @@ class BatchDopri:
                 self._fail(int(idx[r]), "fault")
             if ok.any():
                 t_new = t + h
-                r2 = y_new - y
-                r3 = H * k1 - r2
-                r4 = r2 - H * k7 - r3
-                r5 = H * (dd1 * k1 + dd3 * k3 + dd4 * k4 + dd5 * k5 + dd6 * k6 + dd7 * k7)
-                self._emit_rows(ok, idx, t_new, y_new, h, (y, r2, r3, r4, r5, t))
-                okc = ok[:, None]
-                y = np.where(okc, y_new, y)
-                f0 = np.where(okc, k7, f0)
-                t = np.where(ok, t_new, t)
-                self.n_steps[idx[ok]] += 1
+                m = len(self.t_eval)
+                if m and (self.k_out[idx] < m).any() and \
+                        self.t_eval[np.minimum(self.k_out[idx], m - 1)].min() <= \
+                        t_new.max() + 1e-12:  # some output falls inside a step
+                    r2 = y_new - y
+                    r3 = H * k1 - r2
+                    r4 = r2 - H * k7 - r3
+                    r5 = H * (dd1 * k1 + dd3 * k3 + dd4 * k4 + dd5 * k5 + dd6 * k6 + dd7 * k7)
+                    self._emit_rows(ok, idx, t_new, y_new, h, (y, r2, r3, r4, r5, t))
                 with np.errstate(divide="ignore"):
                     fac = np.where(err == 0, fac_max,
                                    np.minimum(fac_max, np.maximum(fac_min, safety * err ** -0.2)))
-                h = np.where(ok, np.minimum(h * fac, max_step), h)
+                if ok.all():  # the usual case: every robot's step accepted
+                    y, f0, t = y_new, k7, t_new
+                    self.n_steps[idx] += 1
+                    h = np.minimum(h * fac, max_step)
+                else:
+                    okc = ok[:, None]
+                    y = np.where(okc, y_new, y)
+                    f0 = np.where(okc, k7, f0)
+                    t = np.where(ok, t_new, t)
+                    self.n_steps[idx[ok]] += 1
+                    h = np.where(ok, np.minimum(h * fac, max_step), h)
                 if self.stop is not None:
                     for r, reason in self.stop(t, y, idx, ok):
                         self._fail(int(idx[r]), reason)
