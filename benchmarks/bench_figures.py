@@ -10,7 +10,11 @@ from those finished runs, in this one process, several ways in turn:
 * ``draw once``    — the layout engine run once, then one draw (no disabled draw);
 * ``+ tick memo``  — and each axis's ticks computed once per axes position
   while the figure renders (artifacts._tick_memo);
-* ``render_png``   — and the PNG written as RGB at zlib level 3 (what the lab does now).
+* ``render_png``   — and the PNG written as RGB at zlib level 3 (what the lab does now);
+* ``(no layout)``  — for reference only, not used: ``render_png`` with the layout
+  engine switched off (axes where ``plt.subplots`` puts them, so the pixels differ):
+  what a fixed layout per figure kind, instead of constrained layout per figure,
+  would buy.
 
 Each figure is built afresh for every way (building is timed on its own) and
 the ways alternate figure by figure, so a busy machine slows them alike;
@@ -105,6 +109,9 @@ WAYS = {
     "+ tick memo": lambda f: _draw_once(f, memo=True, rgb_level=None),
     "render_png": lambda f: artifacts.render_png(f, dpi=DPI),
 }
+#: measured, not checked for equal pixels (they differ by design)
+REFERENCE_ONLY = {"(no layout)": lambda f: (f.set_layout_engine("none"),
+                                            artifacts.render_png(f, dpi=DPI))[1]}
 
 
 def _pixels(png: bytes) -> np.ndarray:
@@ -120,28 +127,29 @@ def main() -> None:
     n_figs = 0
     print(f"ran every experiment on model and physics and the a1 study in "
           f"{time.perf_counter() - t0:.1f} s")
-    cpu = {w: [] for w in ["build", *WAYS]}
-    wall = {w: [] for w in ["build", *WAYS]}
-    sizes = dict.fromkeys(WAYS, 0)
+    ways = {**WAYS, **REFERENCE_ONLY}
+    cpu = {w: [] for w in ["build", *ways]}
+    wall = {w: [] for w in ["build", *ways]}
+    sizes = dict.fromkeys(ways, 0)
     for rep in range(args.repeats):
         tot_c = dict.fromkeys(cpu, 0.0)
         tot_w = dict.fromkeys(cpu, 0.0)
         for group, make in groups.items():
             ref: dict[str, np.ndarray] = {}
-            order = list(WAYS) if rep % 2 == 0 else list(WAYS)[::-1]
+            order = list(ways) if rep % 2 == 0 else list(ways)[::-1]
             for way in order:
                 c0, w0 = time.process_time(), time.perf_counter()
                 figs = make()
                 c1, w1 = time.process_time(), time.perf_counter()
-                pngs = {name: WAYS[way](fig) for name, fig in figs.items()}
+                pngs = {name: ways[way](fig) for name, fig in figs.items()}
                 c2, w2 = time.process_time(), time.perf_counter()
                 for fig in figs.values():
                     plt.close(fig)
-                tot_c["build"] += (c1 - c0) / len(WAYS)
-                tot_w["build"] += (w1 - w0) / len(WAYS)
+                tot_c["build"] += (c1 - c0) / len(ways)
+                tot_w["build"] += (w1 - w0) / len(ways)
                 tot_c[way] += c2 - c1
                 tot_w[way] += w2 - w1
-                if rep:
+                if rep or way in REFERENCE_ONLY:
                     continue
                 for name, png in pngs.items():
                     sizes[way] += len(png)
@@ -158,15 +166,15 @@ def main() -> None:
     med = {k: float(np.median(v)) for k, v in cpu.items()}
     medw = {k: float(np.median(v)) for k, v in wall.items()}
     print(f"{n_figs} figures, median of {args.repeats}: CPU s (wall s); same pixels in "
-          "every way")
+          f"every way but {', '.join(REFERENCE_ONLY)}")
     print(f"  build the figures (the same in every way) {med['build']:6.2f} "
           f"({medw['build']:.2f})")
     prev = None
-    for way in WAYS:
-        step = f"   step ×{med[prev] / med[way]:.2f}" if prev else ""
+    for way in ways:
+        step = f"   step ×{med[prev] / med[way]:.2f}" if prev and way in WAYS else ""
         print(f"  {way:<12} render+write {med[way]:6.2f} ({medw[way]:.2f})   "
               f"×{med['savefig'] / med[way]:.2f} vs savefig{step}   "
-              f"PNG {sizes[way] / 1e6:.2f} MB")
+              + (f"PNG {sizes[way] / 1e6:.2f} MB" if way in WAYS else "(reference only)"))
         prev = way
     base = med["build"] + med["savefig"]
     now = med["build"] + med["render_png"]

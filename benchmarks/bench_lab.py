@@ -9,11 +9,12 @@ and its phases from summary.json:
   drawing left after that), ``report`` (summary.json and index.html);
 * busy: worker seconds spent simulating and drawing, wherever they overlapped.
 
-``--baseline REV`` also runs the lab of an earlier commit (its ``src`` exported
-with ``git archive`` into a temporary folder, imported first) in the same
-benchmark run, alternating with the current one, and prints the ratios: the
-figures and CPU seconds of a busy, shared machine move together, the ratios
-much less. Targets (issue 15): the whole lab under 5 s on this 2-core machine,
+``--baseline REV`` also runs, in the same benchmark run and alternating with it,
+the lab of the current commit with ``src/rrbot_lab/report`` (or ``--paths``) as
+it was at REV, and prints the ratios. Both trees are exported with ``git
+archive`` into a temporary folder and imported first, so uncommitted work in
+the checkout changes neither. The seconds of a busy, shared machine move
+together, the ratios much less. Targets (issue 15): the whole lab under 5 s on this 2-core machine,
 the figure phase at least 3× faster. ``--video`` adds a lab with ``--video``.
 
 Usage: ``.venv/bin/python benchmarks/bench_lab.py [--baseline REV] [--repeats N] [--video]``
@@ -55,15 +56,15 @@ def lab(*extra: str, src: Path | None = None) -> dict:
         except OSError:
             raise SystemExit(f"rrbot lab wrote no summary.json:\n{p.stderr[-2000:]}") from None
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    print(f"  ({'baseline' if src else 'this tree'}: {wall:.1f} s wall, {cpu:.1f} CPU s)",
+    print(f"  ({src.parent.name if src else 'installed'}: {wall:.1f} s wall, {cpu:.1f} CPU s)",
           flush=True)
     return {"wall": wall, "cpu": cpu, "summary": summary}
 
 
-def export(rev: str, into: Path) -> Path:
-    """``src`` of commit ``rev`` (read from git, the work tree untouched) below ``into``."""
-    data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "src"],
-                          check=True, capture_output=True).stdout
+def export(rev: str, into: Path, *paths: str) -> Path:
+    """``paths`` (default ``src``) of commit ``rev`` below ``into`` (the work tree untouched)."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev,
+                           *(paths or ("src",))], check=True, capture_output=True).stdout
     with tarfile.open(fileobj=io.BytesIO(data)) as tar:
         tar.extractall(into, filter="data")
     return into / "src"
@@ -87,27 +88,34 @@ def show(name: str, runs: list[dict]) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", metavar="REV", help="also run this commit's lab")
+    ap.add_argument("--baseline", metavar="REV",
+                    help="also run the lab with --paths as they were at REV")
+    ap.add_argument("--paths", nargs="+", default=["src/rrbot_lab/report"],
+                    help="what the baseline takes from REV (default src/rrbot_lab/report)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--video", action="store_true", help="also time a lab with --video")
     args = ap.parse_args()
-    lab()  # warm: the model cache, the equations cache, the page cache
     with tempfile.TemporaryDirectory() as tmp:
-        base_src = export(args.baseline, Path(tmp)) if args.baseline else None
+        now_src = export("HEAD", Path(tmp) / "now")
+        base_src = None
+        if args.baseline:
+            base_src = export("HEAD", Path(tmp) / "base")
+            export(args.baseline, Path(tmp) / "base", *args.paths)
+        lab(src=now_src)  # warm: the model cache, the equations cache, the page cache
         if base_src is not None:
             lab(src=base_src)
         now, base = [], []
         for _ in range(args.repeats):
-            now.append(lab())
+            now.append(lab(src=now_src))
             if base_src is not None:
                 base.append(lab(src=base_src))
-    s = show("rrbot lab (model,physics), this tree", now)
+    s = show("rrbot lab (model,physics) at HEAD", now)
     print(f"  target: under 5 s wall -> {'met' if s['wall'] < 5.0 else 'NOT met'}")
     runs = now[-1]["summary"]["run_wall_time_s"]
     print(f"  sum of run times {sum(runs.values()):.1f} s over {len(runs)} runs; slowest: "
           + ", ".join(f"{k} {v:.2f} s" for k, v in sorted(runs.items(), key=lambda kv: -kv[1])[:3]))
     if base:
-        b = show(f"rrbot lab at {args.baseline}", base)
+        b = show(f"rrbot lab at HEAD, {' '.join(args.paths)} at {args.baseline}", base)
         print(f"ratios (baseline / now): wall ×{b['wall'] / s['wall']:.2f}, "
               f"CPU ×{b['cpu'] / s['cpu']:.2f}")
         old_fig = b.get("wall figures_videos")
@@ -116,7 +124,7 @@ def main() -> None:
                   f"run (×{old_fig / max(s['wall figures'], 1e-9):.1f}); drawing "
                   f"{s['busy figures']:.2f} worker-s, overlapped with the runs")
     if args.video:
-        v = lab("--video")
+        v = lab("--video")  # the installed package (the checkout)
         print(f"rrbot lab --video: {v['wall']:.1f} s wall, {v['cpu']:.1f} CPU s")
 
 
