@@ -187,8 +187,9 @@ def test_set_model_configuration_unknown_and_scoped_joints_as_gazebo(ros, fresh)
     ros.call("pause_physics")
     try:
         res = ros.call("set_model_configuration", ros.gz.SetModelConfiguration,
-                       model_name="rrbot", joint_names=["elbow", "rrbot::joint2", "joint1"],
-                       joint_positions=[9.0, -0.4, 0.25])
+                       model_name="rrbot",
+                       joint_names=["elbow", "rrbot::joint2", "joint1", "rrbot::joint1"],
+                       joint_positions=[9.0, -0.4, 0.25, 7.0])  # the bare name first
         assert res.success and res.status_message == "SetModelConfiguration: success"
         p1 = ros.call("get_joint_properties", ros.gz.GetJointProperties, joint_name="joint1")
         p2 = ros.call("get_joint_properties", ros.gz.GetJointProperties, joint_name="joint2")

@@ -560,11 +560,12 @@ class SimNode:
                                             f"list have different lengths ({len(names)} "
                                             f"joint_names, {len(pos)} joint_positions)")
         # Gazebo's JointController::SetJointPositions: each joint of the model takes the
-        # position given under its name or its scoped name (rrbot::joint1), the last one given
-        # winning; names of no joint are ignored (success, as Gazebo; warned here)
+        # position given under its name, else under its scoped name (rrbot::joint1), the last
+        # one given per name winning (a std::map); names of no joint are ignored (success, as
+        # Gazebo; warned here)
         given = dict(zip(names, pos, strict=True))
-        found = {j: given[k] for j in JOINT_NAMES for k in (j, f"{MODEL_NAME}::{j}")
-                 if k in given}
+        found = {j: given[k] for j in JOINT_NAMES for k in (f"{MODEL_NAME}::{j}", j)
+                 if k in given}  # the bare name last: it wins over the scoped one
         bad = [j for j, p in found.items() if not math.isfinite(p)]
         if bad:
             return self._response(R, False, f"SetModelConfiguration: position of [{bad[0]}] is "
