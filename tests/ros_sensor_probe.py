@@ -173,6 +173,7 @@ def main():
         results["clock_end"] = rospy.get_rostime().to_nsec()
         first = min(tf_stamps) if tf_stamps else 0
         seen = [st for st, _ in js if st >= first]
+        results["js_stamps"] = [st for st, _ in js]
         results["tf_share_of_joint_states"] = (
             sum(st in tf_stamps for st in seen) / len(seen) if seen else 0.0)
         if info:

@@ -255,6 +255,17 @@ def camera(probe, graph, require_gl):
     return probe
 
 
+def test_joint_states_stamps_are_exact_and_tf_keeps_every_one(probe):
+    """joint_states at 50 Hz are stamped at whole multiples of 20 ms (Gazebo's integer
+    common::Time); robot_state_publisher skips a stamp not after its last one, so a
+    truncated stamp (rospy.Time.from_sec: 1 ns short for 137 of 500) cost /tf a quarter
+    of the samples. Now /tf carries (nearly) every joint_states sample."""
+    js = np.array(probe["js_stamps"], dtype=np.int64)
+    assert js.size > 50
+    assert np.all(js % 20_000_000 == 0), js[js % 20_000_000 != 0][:5]
+    assert probe["tf_share_of_joint_states"] >= 0.95
+
+
 # ----- tf -----------------------------------------------------------------------------------
 def test_tf_matches_forward_kinematics_from_the_urdf(probe):
     for rec in probe["configs"]:

@@ -152,7 +152,7 @@ class CameraProcess:
 
     def _publish_frames(self) -> None:
         """Reader thread: each frame of the child's stdout → Image + CameraInfo."""
-        from .laser import sim_stamp
+        from .stamps import sim_stamp
 
         spec = self.spec
         size = spec.height * spec.width * 3

@@ -33,16 +33,11 @@ import numpy as np
 
 from .sensor_scene import LASER_SITE, SELF_GROUP, SensorScene
 from .sensor_specs import LaserSpec
+from .stamps import sim_stamp
 
 __all__ = ["LaserScanner", "mask_ranges", "sim_stamp"]
 
 
-def sim_stamp(t: float):
-    """rospy.Time of sim time ``t`` s rounded to the nanosecond (3.275, not 3.274999999)."""
-    import rospy
-
-    ns = round(t * 1e9)
-    return rospy.Time(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
 def mask_ranges(true: np.ndarray, spec: LaserSpec, rng: np.random.Generator | None) -> np.ndarray:

@@ -78,6 +78,8 @@ import threading
 import time
 from pathlib import Path
 
+from .stamps import sim_stamp  # light: rospy is imported when a stamp is made
+
 __all__ = [
     "CLOCK_HZ",
     "COMMAND_TOPICS",
@@ -735,7 +737,7 @@ class SimNode:
 
     # ----- output -------------------------------------------------------------------------
     def _stamp(self):
-        return self._rospy.Time.from_sec(self.robot.time)
+        return sim_stamp(self.robot.time)
 
     def _publish_clock(self) -> None:
         msg = self._Clock()
@@ -747,7 +749,7 @@ class SimNode:
     def _publish_joint_states(self) -> None:
         t, q, dq, eff = self.robot.joint_state()
         msg = self._JointState()
-        msg.header.stamp = self._rospy.Time.from_sec(t)
+        msg.header.stamp = sim_stamp(t)
         msg.name = list(JOINT_NAMES)
         msg.position = [float(v) for v in q]
         msg.velocity = [float(v) for v in dq]
@@ -773,7 +775,7 @@ class SimNode:
     def _drain_bag(self) -> None:
         while self._bag_queue:
             topic, msg, t = self._bag_queue.popleft()
-            self._bag.write(topic, msg, self._rospy.Time.from_sec(t))
+            self._bag.write(topic, msg, sim_stamp(t))
 
     def _apply_commands(self) -> bool:
         """Hand the due commands to the robot (after the optional staleness check).

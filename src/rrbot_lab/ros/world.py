@@ -84,6 +84,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .stamps import sim_stamp
+
 __all__ = ["GROUND", "LINKS", "MODELS", "GazeboWorld", "Pose", "pose_compose", "pose_relative"]
 
 MODELS = ("ground_plane", "rrbot")
@@ -403,7 +405,7 @@ class GazeboWorld:
         n = self._seq.get(req.model_name, 0) + 1
         self._seq[req.model_name] = n
         res.header.seq = n
-        res.header.stamp = self._rospy.Time.from_sec(self.physics.sim_time())
+        res.header.stamp = sim_stamp(self.physics.sim_time())
         res.header.frame_id = req.relative_entity_name
         with self.lock:
             pose, v, w = self._model(req.model_name)
