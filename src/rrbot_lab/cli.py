@@ -186,9 +186,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         except VideoUnavailable as exc:
             print(f"rrbot: video skipped: {exc}", file=sys.stderr)
     write_run(outcome, folder, figures=not args.no_figures)
-    from .view.results import replay_command  # light: the view's server loads only in view
-
-    print(f"rrbot run: replay it in the browser: {replay_command(folder)}", file=sys.stderr)
     rep = outcome.report
     fault = rep["status"] if rep["status"].startswith("controller ") else None
     if fault:
@@ -219,6 +216,10 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"{verdict}{expect}; " + figures
               + (f"; missed: {', '.join(misses)}" if misses else "") + status
               + f"; files in {folder}")
+    from .view.results import replay_command  # light: the view's server loads only in view
+
+    sys.stdout.flush()  # after the summary line, also when both streams are one terminal
+    print(f"rrbot run: replay it in the browser: {replay_command(folder)}", file=sys.stderr)
     return 0 if rep["met_expectation"] else 1
 
 

@@ -243,7 +243,9 @@ def simulate_ros(
     node_cmd = [sys.executable, "-m", "rrbot_lab.ros.node", "--paused", "--quiet", "--progress",
                 "--duration", repr(float(duration)), "--rtf", repr(float(rtf)),
                 "--rate", repr(float(rate_hz)), "--timestep", repr(float(timestep)),
-                "--noise-std", repr(float(noise_std)), "--trajectory", str(traj)]
+                "--noise-std", repr(float(noise_std)), "--trajectory", str(traj),
+                # an experiment reads joint states only: no tf, camera or laser processes
+                "--no-tf", "--no-camera", "--no-laser"]
     if lockstep is not None:
         node_cmd += ["--lockstep", repr(float(lockstep)), "--delay", repr(float(timing.delay))]
     elif timing.delay:
