@@ -205,10 +205,16 @@ class RosSession:
         """Run ``script`` with the system ``/usr/bin/python3`` (like a student's script)."""
         return self.spawn([SYSTEM_PYTHON, "-c", _SHIM, str(script), *map(str, args)], name=name)
 
-    def start_sim(self, *args: str, wait: bool = True) -> Proc:
-        """Start ``python -m rrbot_lab.ros.node ARGS`` (stopping any running simulator first)."""
+    def start_sim(self, *args: str, wait: bool = True, sensors: bool = False) -> Proc:
+        """Start ``python -m rrbot_lab.ros.node ARGS`` (stopping any running simulator first).
+
+        Without ``sensors`` the simulator starts no tf, camera or laser: tests of joint
+        timing then do not share the two cores with robot_state_publisher.
+        """
         self.stop_sim()
-        proc = self.spawn([sys.executable, "-m", "rrbot_lab.ros.node", *args], name="sim")
+        extra = () if sensors else ("--no-tf", "--no-camera", "--no-laser")
+        proc = self.spawn([sys.executable, "-m", "rrbot_lab.ros.node", *args, *extra],
+                          name="sim")
         self.sim = proc
         if wait:
             self.wait_for_sim(proc)
