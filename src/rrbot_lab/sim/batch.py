@@ -152,21 +152,31 @@ class _ModelPlants:
             return np.broadcast_to(a1, (len(X),)), np.broadcast_to(a2, (len(X),))
         return a1, a2
 
-    def mass(self, Q: np.ndarray) -> np.ndarray:
-        """M(q) of every robot, (N, 2, 2)."""
+    def mass(self, Q: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """M(q) of robots ``idx`` (default all) from their Q (k, 2): (k, 2, 2)."""
+        p = self._p if idx is None else take_params(self._p, idx)
         m11, m12, m22 = (np.broadcast_to(v, (len(Q),)) for v in
-                         self._gen.mass(Q[:, 0], Q[:, 1], self._p))
+                         self._gen.mass(Q[:, 0], Q[:, 1], p))
         return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
+
+    def kick(self, X: np.ndarray, idx: np.ndarray, joints: np.ndarray,
+             sizes: np.ndarray) -> None:
+        """Δq̇ = M(q)⁻¹ e_j size for robots ``idx`` whose states are the rows of X (in place)."""
+        if not len(idx):
+            return
+        M = self.mass(X[:, :2], idx)
+        b = np.zeros((len(idx), 2))
+        b[np.arange(len(idx)), joints - 1] = sizes
+        X[:, 2:4] += np.linalg.solve(M, b[..., None])[..., 0]
 
     def impulse(self, X: np.ndarray, idx: np.ndarray, joints: np.ndarray,
                 sizes: np.ndarray) -> None:
-        """Δq̇ = M(q)⁻¹ e_j size for robots ``idx`` (in place on X)."""
+        """Δq̇ = M(q)⁻¹ e_j size for robots ``idx`` (in place on X, all robots' rows)."""
         if not len(idx):
             return
-        M = self.mass(X)[idx]
-        b = np.zeros((len(idx), 2))
-        b[np.arange(len(idx)), joints - 1] = sizes
-        X[idx, 2:] += np.linalg.solve(M, b[..., None])[..., 0]
+        rows = X[idx]
+        self.kick(rows, idx, joints, sizes)
+        X[idx] = rows
 
     # sampled
     def reset(self, X0: np.ndarray, n_samples: int) -> None:
@@ -460,16 +470,17 @@ def _continuous(plants: _ModelPlants, batch: ControllerBatch, X0, duration, limi
     imp_t = np.array([d.impulse[0] if d.impulse is not None and d.impulse[0] < duration
                       else np.inf for d in dists])
     live = ~rerun
-    first_end = np.where(np.isfinite(imp_t), imp_t, duration)
-    S = solver.integrate(np.zeros(N), first_end, S, live)
-    kick = live & np.isfinite(imp_t) & ~solver.stopped()
-    if kick.any():
-        idx = np.flatnonzero(kick)
-        X = S[:, :4].copy()
-        plants.impulse(X, idx, np.array([dists[i].impulse[1] for i in idx]),
-                       np.array([dists[i].impulse[2] for i in idx], dtype=float))
-        S[:, :4] = X
-        solver.integrate(np.where(kick, imp_t, 0.0), np.full(N, float(duration)), S, kick)
+    has_imp = np.isfinite(imp_t)
+    first_end = np.where(has_imp, imp_t, duration)
+    joints = np.array([d.impulse[1] if d.impulse is not None else 1 for d in dists])
+    sizes = np.array([d.impulse[2] if d.impulse is not None else 0.0 for d in dists])
+
+    def kick(g, t, Y):  # the impulse at its time: a velocity jump, then the rest of the run
+        plants.kick(Y, g, joints[g], sizes[g])
+        return Y
+
+    solver.integrate(np.zeros(N), first_end, S, live,
+                     then=(np.where(has_imp, float(duration), np.nan), kick))
     rerun |= np.array([s in ("fault", "handoff") for s in solver.status])
     # the torques (and signals) at the output times, every robot at once per time
     out = solver.out

@@ -69,6 +69,7 @@ class BatchDopri:
     hand_off: bool = False  # stragglers (≤ 10 % of the robots, ≥ 4× the steps) stop
 
     def __post_init__(self) -> None:
+        self._then = None
         N, n = self.n_robots, self.n_dim
         self.out = np.full((N, len(self.t_eval), n), np.nan)
         self.k_out = np.zeros(N, dtype=int)
@@ -104,13 +105,18 @@ class BatchDopri:
             self.k_out[g] += 1
 
     def integrate(self, t0: np.ndarray, tf: np.ndarray, y0: np.ndarray,
-                  live: np.ndarray) -> np.ndarray:
+                  live: np.ndarray, *, then: tuple | None = None) -> np.ndarray:
         """Integrate robots in ``live`` from ``t0`` to ``tf`` (each (N,)); return Y (N, n).
 
         Robots not in ``live`` keep ``y0``. Each call starts afresh (starting
         step), as one call of the single-run integrator. Only the robots still
         integrating are evaluated (the set shrinks as robots finish).
+
+        ``then = (tf2, event)``: robot i, on reaching ``tf[i]``, has its state
+        replaced by ``event(indices, t, Y)`` and goes on to ``tf2[i]`` (NaN: it
+        stops at ``tf[i]``) with a fresh start, as a second single-run call would.
         """
+        self._then = None if then is None else (np.array(then[0], dtype=float), then[1])
         y = np.array(y0, dtype=float)
         idx = np.flatnonzero(np.asarray(live, dtype=bool))
         if len(idx):
@@ -124,6 +130,32 @@ class BatchDopri:
         if self.status[g] is None:
             self.status[g] = reason
 
+    def _start(self, t, y, tf, idx):
+        """A fresh start of robots ``idx`` (as a new single-run call): f0, the starting step
+        (Hairer et al. §II.4), and the mask of those that may go on."""
+        rtol, atol, max_step = self.rtol, self.atol, self.max_step
+        f0, bad = self.fun(t, y, idx)
+        self.n_evals[idx] += 1
+        finite = np.all(np.isfinite(y), axis=1) & np.all(np.isfinite(f0), axis=1)
+        for r in np.flatnonzero(bad | ~finite).tolist():
+            self._fail(int(idx[r]), "fault" if bad[r] else
+                       f"non-finite initial state or derivative at t={t[r]:g} s")
+        good = ~bad & finite
+        sc = atol + np.abs(y) * rtol
+        d0 = _rms(y / sc)
+        d1 = _rms(f0 / sc)
+        h0 = np.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1)
+        f1, bad = self.fun(t + h0, y + h0[:, None] * f0, idx)
+        self.n_evals[idx] += 1
+        d2 = _rms((f1 - f0) / sc) / h0
+        dm = np.maximum(d1, d2)
+        h1 = np.where(dm <= 1e-15, np.maximum(1e-6, h0 * 1e-3),
+                      (0.01 / np.where(dm <= 1e-15, 1.0, dm)) ** (1 / 5))
+        h = np.minimum(np.minimum(np.minimum(100 * h0, h1), max_step), tf - t)
+        for r in np.flatnonzero(bad & good).tolist():
+            self._fail(int(idx[r]), "fault")
+        return f0, h, good & ~bad
+
     def _integrate(self, idx, t, tf, Yall):
         """Integrate rows ``idx`` of ``Yall`` in place (t, tf: their times)."""
         rtol, atol, max_step = self.rtol, self.atol, self.max_step
@@ -136,32 +168,12 @@ class BatchDopri:
             Yall[idx] = y
             idx, t, tf, y, f0, h = idx[mask], t[mask], tf[mask], y[mask], f0[mask], h[mask]
 
-        f0, bad = fun(t, y, idx)
+        f0 = np.zeros_like(y)
         h = np.zeros(len(idx))
-        self.n_evals[idx] += 1
-        finite = np.all(np.isfinite(y), axis=1) & np.all(np.isfinite(f0), axis=1)
-        for r in np.flatnonzero(bad | ~finite).tolist():
-            self._fail(int(idx[r]), "fault" if bad[r] else
-                       f"non-finite initial state or derivative at t={t[r]:g} s")
-        keep(~bad & finite)
+        f0, h, good = self._start(t, y, tf, idx)
+        keep(good)
         if not len(idx):
             return
-        # starting step (Hairer et al. §II.4), per robot
-        sc = atol + np.abs(y) * rtol
-        d0 = _rms(y / sc)
-        d1 = _rms(f0 / sc)
-        h0 = np.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1)
-        f1, bad = fun(t + h0, y + h0[:, None] * f0, idx)
-        self.n_evals[idx] += 1
-        d2 = _rms((f1 - f0) / sc) / h0
-        dm = np.maximum(d1, d2)
-        h1 = np.where(dm <= 1e-15, np.maximum(1e-6, h0 * 1e-3),
-                      (0.01 / np.where(dm <= 1e-15, 1.0, dm)) ** (1 / 5))
-        h = np.minimum(np.minimum(np.minimum(100 * h0, h1), max_step), tf - t)
-        for r in np.flatnonzero(bad).tolist():
-            self._fail(int(idx[r]), "fault")
-        if bad.any():
-            keep(~bad)
 
         idx_all = idx.copy()
         steps0 = self.n_steps.copy()
@@ -189,6 +201,19 @@ class BatchDopri:
                     if not len(idx):
                         break
             going = t < tf - 1e-12 * np.maximum(1.0, np.abs(tf))
+            if self._then is not None and not going.all():
+                tf2, event = self._then
+                nxt = ~going & ~np.isnan(tf2[idx])
+                if nxt.any():  # a robot at its event: the jump, then a fresh start to its end
+                    r = np.flatnonzero(nxt)
+                    g = idx[r]
+                    y[r] = event(g, t[r], y[r].copy())
+                    span[np.searchsorted(idx_all, g)] += tf2[g] - tf[r]  # the whole way
+                    tf[r] = tf2[g]
+                    tf2[g] = np.nan
+                    f0r, hr, good = self._start(t[r], y[r], tf[r], g)
+                    f0[r], h[r] = f0r, hr
+                    going[r] = good
             under = going & ~(h >= 1e-12 * np.maximum(1.0, np.abs(t)))
             for r in np.flatnonzero(under).tolist():
                 self._fail(int(idx[r]), f"step size underflow at t={t[r]:.4g} s")
