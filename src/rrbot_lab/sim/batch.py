@@ -788,6 +788,8 @@ def simulate_batch(
             raw = _sampled(plants, batch, robots, X0, duration, limit, dists, budget)
         finally:
             plants.close()
+    if reference is not None:  # every robot logs q_d at the same times: evaluate each once
+        reference = _memo_reference(reference)
     wall = time.perf_counter() - wall0
     how = {"robots": N, "controller": "vectorised" if batch.vectorized else "per robot",
            "wall_s": wall}
@@ -808,6 +810,18 @@ def simulate_batch(
                                    detail=detail, meta=meta, timing=r.timing, limit=limit,
                                    reference=reference, wall_s=wall / N))
     return out
+
+
+def _memo_reference(reference: Callable) -> Callable:
+    """``reference`` remembered per time (the same values, computed once per sample time)."""
+    seen: dict = {}
+
+    def ref(t):
+        r = seen.get(t)
+        if r is None:
+            r = seen[t] = reference(t)
+        return r
+    return ref
 
 
 def _single(backend, controller, r: BatchRobot, *, duration, reference, torque_limit, budget,
