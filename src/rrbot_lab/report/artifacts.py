@@ -39,7 +39,23 @@ __all__ = ["PNG_COMPRESS_LEVEL", "render_png", "save_figure", "write_experiment_
 #: in about half the time of Pillow's default 6 for files ~5 % larger (bench_figures)
 PNG_COMPRESS_LEVEL = 3
 
-_memo_active = threading.local()
+_memo = threading.local()  # .ticks: this thread's memo while it renders, else None
+_install_lock = threading.Lock()
+_original_update_ticks = None
+
+
+def _memo_update_ticks(axis):
+    """``Axis._update_ticks``, memoised while this thread is inside :func:`_tick_memo`."""
+    memo = getattr(_memo, "ticks", None)
+    if memo is None:
+        return _original_update_ticks(axis)
+    key = (id(axis), *axis.get_view_interval(), *axis.axes.bbox.bounds,
+           axis._scale, axis.major.locator, axis.major.formatter,
+           axis.minor.locator, axis.minor.formatter)
+    ticks = memo.get(key)
+    if ticks is None:
+        ticks = memo[key] = _original_update_ticks(axis)
+    return ticks
 
 
 @contextlib.contextmanager
@@ -52,36 +68,27 @@ def _tick_memo() -> Iterator[None]:
     depends only on the axis's view interval, its axes' position in pixels (the
     locator's tick count follows the axis length), its scale, locators and
     formatters: with those as the key, a repeated call returns the ticks the first
-    call computed and positioned. ``tests/test_figures.py`` checks the pixels are
-    those of ``savefig`` for every figure the lab draws.
+    call computed and positioned (the key holds the objects, so none is reused).
+    ``tests/test_figures.py`` checks the pixels are those of ``savefig``.
+
+    The first use puts :func:`_memo_update_ticks` in matplotlib's place for good;
+    outside such a block, and in every other thread, it calls the original.
     """
+    global _original_update_ticks
     from matplotlib.axis import Axis
 
-    original = Axis.__dict__.get("_update_ticks")
-    if original is None or getattr(_memo_active, "on", False):  # another matplotlib; nested
-        yield
+    with _install_lock:
+        if _original_update_ticks is None and "_update_ticks" in Axis.__dict__:
+            _original_update_ticks = Axis.__dict__["_update_ticks"]
+            Axis._update_ticks = _memo_update_ticks
+    if _original_update_ticks is None or getattr(_memo, "ticks", None) is not None:
+        yield  # another matplotlib (nothing to memoise), or already inside a block
         return
-    memo: dict[tuple, list] = {}
-    owner = threading.get_ident()
-
-    def update_ticks(axis):
-        if threading.get_ident() != owner:  # another thread drawing meanwhile: no memo
-            return original(axis)
-        key = (id(axis), *axis.get_view_interval(), *axis.axes.bbox.bounds,
-               axis._scale, axis.major.locator, axis.major.formatter,
-               axis.minor.locator, axis.minor.formatter)
-        ticks = memo.get(key)
-        if ticks is None:
-            ticks = memo[key] = original(axis)
-        return ticks
-
-    _memo_active.on = True
-    Axis._update_ticks = update_ticks
+    _memo.ticks = {}
     try:
         yield
     finally:
-        Axis._update_ticks = original
-        _memo_active.on = False
+        _memo.ticks = None
 
 
 def render_png(fig: plt.Figure, *, dpi: float = 100,
