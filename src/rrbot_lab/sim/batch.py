@@ -46,6 +46,7 @@ the evaluation budget to each robot.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -108,6 +109,59 @@ class BatchRobot:
     disturbances: Disturbances | None = None
 
 
+# ----- the generated accelerations, compiled, for N robots per call -------------------------------
+_ACCEL_N = r"""
+void accel_n(int n, const double *S, int ns, const double *U, const double *P, int ps,
+             double *A) {
+  for (int i = 0; i < n; ++i) {
+    const double *s = S + (long)i * ns;
+    accel(s[0], s[1], s[2], s[3], U[2 * i], U[2 * i + 1], P + (long)i * ps, A + 2 * i);
+  }
+}
+"""
+
+
+@functools.cache
+def _accel_kernel():
+    """``accel_n``: the generated C accelerations (the compiled kernel's ``C_ACCEL``) looped
+    over N robots, built once into the model cache; None without a C compiler (then the
+    generated Python code runs on NumPy arrays)."""
+    import ctypes
+    import hashlib
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from ..model import ckernel
+    from ..model.codegen import cache_dir, generated
+
+    src = "#include <math.h>\n" + generated().C_ACCEL + _ACCEL_N
+    lib = cache_dir() / f"rrbot_accel_n_{hashlib.sha256(src.encode()).hexdigest()[:16]}.so"
+    if not lib.is_file():
+        cc = ckernel._compiler()
+        if cc is None:
+            return None
+        try:
+            lib.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+                c_file = Path(tmp) / "accel_n.c"
+                c_file.write_text(src)
+                so = Path(tmp) / "accel_n.so"
+                subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(so), str(c_file),
+                                "-lm"], check=True, capture_output=True, timeout=60)
+                os.replace(so, lib)  # atomic, as the kernel's
+        except (OSError, subprocess.SubprocessError):
+            return None
+    try:
+        dll = ctypes.CDLL(str(lib))
+    except OSError:
+        return None
+    dp, ci = ctypes.POINTER(ctypes.c_double), ctypes.c_int
+    dll.accel_n.argtypes = [ci, dp, ci, dp, dp, ci, dp]
+    dll.accel_n.restype = None
+    return dll.accel_n, dp
+
+
 # ----- plants of N robots ----------------------------------------------------------------------
 class _ModelPlants:
     """N ModelPlants' ODEs evaluated together (per-robot parameters)."""
@@ -131,6 +185,12 @@ class _ModelPlants:
         self._p = stack_params([pl.model._p for pl in self.plants])
         self._gen = vectorized_model()
         self._sub: tuple = (None, None)
+        # the compiled accelerations when a C compiler is here (use_compiled), one row of
+        # parameters per robot (or one for all)
+        self._c = _accel_kernel() if use_compiled else None
+        vecs = [pl.model._p for pl in self.plants]
+        self._P = np.array(vecs[:1] if all(v == vecs[0] for v in vecs) else vecs, dtype=float)
+        self._subP: tuple = (None, None)
         self.x = np.zeros((self.n, 4))
         self.held = np.zeros((self.n, 2))
         self.rerun = np.zeros(self.n, dtype=bool)
@@ -147,10 +207,30 @@ class _ModelPlants:
         else:
             p = take_params(self._p, idx)
             self._sub = (idx, p)
+        if self._c is not None:
+            return self._accel_c(X, U, idx)
         a1, a2 = self._gen.accel(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], U[:, 1], p)
         if np.ndim(a1) == 0 or np.ndim(a2) == 0:
             return np.broadcast_to(a1, (len(X),)), np.broadcast_to(a2, (len(X),))
         return a1, a2
+
+    def _accel_c(self, X, U, idx):
+        fn, dp = self._c
+        k = len(X)
+        if idx is None or len(idx) == self.n:
+            P = self._P
+        elif idx is self._subP[0]:
+            P = self._subP[1]
+        else:
+            P = np.ascontiguousarray(self._P[idx]) if self._P.shape[0] > 1 else self._P
+            self._subP = (idx, P)
+        Xc = X if X.flags.c_contiguous and X.dtype == np.float64 else np.ascontiguousarray(X)
+        Uc = np.ascontiguousarray(U, dtype=float)
+        A = np.empty((k, 2))
+        fn(k, Xc.ctypes.data_as(dp), Xc.shape[1], Uc.ctypes.data_as(dp),
+           P.ctypes.data_as(dp), 0 if P.shape[0] == 1 else P.shape[1],
+           A.ctypes.data_as(dp))
+        return A[:, 0], A[:, 1]
 
     def mass(self, Q: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """M(q) of robots ``idx`` (default all) from their Q (k, 2): (k, 2, 2)."""
