@@ -71,19 +71,16 @@ def export(rev: str, into: Path, *paths: str) -> Path:
 
 
 def show(name: str, runs: list[dict]) -> dict:
-    wall = float(np.median([r["wall"] for r in runs]))
-    cpu = float(np.median([r["cpu"] for r in runs]))
-    phases: dict[str, list[float]] = {}
-    for r in runs:
-        for k, v in r["summary"].get("phase_wall_time_s", {}).items():
-            phases.setdefault(f"wall {k}", []).append(v)
-        for k, v in r["summary"].get("busy_time_s", {}).items():
-            phases.setdefault(f"busy {k}", []).append(v)
-    print(f"{name}: {wall:.2f} s wall, {cpu:.1f} CPU s (median of {len(runs)})")
-    med = {k: float(np.median(v)) for k, v in phases.items()}
-    for k, v in med.items():
+    """Print the fastest run (a shared machine only ever adds time) and the median wall."""
+    best = min(runs, key=lambda r: r["wall"])
+    med_wall = float(np.median([r["wall"] for r in runs]))
+    print(f"{name}: fastest of {len(runs)} {best['wall']:.2f} s wall, {best['cpu']:.1f} CPU s "
+          f"(median {med_wall:.2f} s wall)")
+    phases = {f"wall {k}": v for k, v in best["summary"].get("phase_wall_time_s", {}).items()}
+    phases |= {f"busy {k}": v for k, v in best["summary"].get("busy_time_s", {}).items()}
+    for k, v in phases.items():
         print(f"  {k:<36} {v:6.2f} s")
-    return {"wall": wall, "cpu": cpu, **med}
+    return {"wall": best["wall"], "cpu": best["cpu"], **phases}
 
 
 def main() -> None:
@@ -116,7 +113,7 @@ def main() -> None:
           + ", ".join(f"{k} {v:.2f} s" for k, v in sorted(runs.items(), key=lambda kv: -kv[1])[:3]))
     if base:
         b = show(f"rrbot lab at HEAD, {' '.join(args.paths)} at {args.baseline}", base)
-        print(f"ratios (baseline / now): wall ×{b['wall'] / s['wall']:.2f}, "
+        print(f"ratios (baseline / now, fastest runs): wall ×{b['wall'] / s['wall']:.2f}, "
               f"CPU ×{b['cpu'] / s['cpu']:.2f}")
         old_fig = b.get("wall figures_videos")
         if old_fig is not None:
