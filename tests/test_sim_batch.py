@@ -204,3 +204,23 @@ def test_bad_batches_are_one_line_errors():
     mixed = [r, BatchRobot(x0=r.x0, timing=Timing.sampled(), params=r.params)]
     with pytest.raises(OptionError, match="one timing mode"):
         simulate_batch("model", [_Leaky(), _Leaky()], mixed, duration=1.0)
+
+
+def test_compiled_accelerations_of_n_robots_equal_the_generated_python(compiled_kernel, rng):
+    """The batch's C accelerations (generated C_ACCEL looped over robots, each with its own
+    parameters) against the generated Python code on NumPy arrays, to rounding."""
+    from rrbot_lab.sim.batch import _accel_kernel, _ModelPlants
+
+    assert _accel_kernel() is not None
+    robots = [BatchRobot(x0=(0.0, 0.0, 0.0, 0.0), timing=Timing.continuous(),
+                         params=get_params("gazebo").with_(m2=0.8 + 0.1 * i, l1=0.8 + 0.05 * i))
+              for i in range(6)]
+    plants = _ModelPlants(robots, {"rtol": 1e-8, "atol": 1e-10, "max_step": 0.01}, True)
+    X = rng.uniform(-3, 3, (6, 9))  # [x, z]: the accelerations read the first 4 columns
+    U = rng.uniform(-10, 10, (6, 2))
+    compiled = np.array(plants.accel(X, U))
+    sub = np.array(plants.accel(X[2:5].copy(), U[2:5], np.arange(2, 5)))
+    plants._c = None
+    python = np.array(plants.accel(X, U))
+    np.testing.assert_allclose(compiled, python, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(sub, python[:, 2:5], rtol=1e-12, atol=1e-12)
