@@ -13,7 +13,9 @@ for the built-in laws, one object per robot otherwise):
 * **model backend, continuous** (the ``ode45`` semantics): one Dormand–Prince
   integration of all N states ``[x, z]`` (:class:`~rrbot_lab.sim.ode_batch.BatchDopri`),
   each robot with its own steps, the dynamics evaluated for all robots at once
-  from the generated model code (:func:`~rrbot_lab.control.batched.vectorized_model`);
+  from the generated model code (its C translation ``C_ACCEL`` looped over the
+  robots when a C compiler is here, else the generated Python on NumPy arrays,
+  :func:`~rrbot_lab.control.batched.vectorized_model`);
   an impulse splits a robot's run where its own impulse falls;
 * **model backend, sampled**: the core's sampled loop for all robots at once
   (measure, advance, output, zero-order hold, each robot's own transport
