@@ -90,3 +90,16 @@ def test_a_model_run_loads_only_what_it_uses():
                  "scipy.signal", "scipy.optimize", "scipy.integrate", "scipy.stats"):
         assert name not in loaded, f"{name} is loaded by a model-backend a2-lqr run"
     assert "scipy.linalg" in loaded  # what it does use: the Riccati solver
+
+
+def test_a_run_without_figures_loads_no_plotting(tmp_path):
+    # `rrbot run a2-lqr --no-figures` writes the run's CSV and JSON (report/artifacts.py)
+    # without importing matplotlib or Pillow (about 0.55 s CPU, benchmarks/bench_cli.py)
+    _probe("from rrbot_lab.model.codegen import load_source; load_source(); print('{}')")
+    r = _cli("run", "a2-lqr", "--no-figures", "--json", "--quiet", "--out", str(tmp_path))
+    assert r["rc"] == 0  # the 15 s run passes its checks
+    report = json.loads(r["out"].strip().splitlines()[-1])
+    assert report["experiment"] == "a2-lqr" and report["artifacts"]  # the run was written
+    assert sorted({"matplotlib", "PIL", "sympy", "mujoco"} & set(r["modules"])) == []
+    assert sorted(p.name for p in (tmp_path / "a2-lqr").iterdir()) == ["model.csv",
+                                                                       "model.json"]

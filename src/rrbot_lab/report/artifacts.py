@@ -13,6 +13,10 @@ Figures are rendered by :func:`render_png`, which gives the pixels
 * the PNG is written as RGB (the figures are opaque: the alpha channel is 255
   everywhere, so the decoded pixels are the same) at zlib level
   :data:`PNG_COMPRESS_LEVEL` instead of Pillow's default 6.
+
+Matplotlib (and the figure code) is imported only when a figure is drawn: a run
+written with ``figures=False`` (``rrbot run --no-figures``) never loads it
+(``tests/test_startup.py``).
 """
 
 from __future__ import annotations
@@ -24,13 +28,16 @@ import tempfile
 import threading
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib.pyplot as plt
 import numpy as np
 
-from ..experiments.runner import RunOutcome
 from ..sim.result import atomic_write_text
-from .figures import figures_for
+
+if TYPE_CHECKING:
+    import matplotlib.pyplot as plt
+
+    from ..experiments.runner import RunOutcome
 
 __all__ = ["PNG_COMPRESS_LEVEL", "render_png", "save_figure", "write_experiment_figures",
            "write_json", "write_run"]
@@ -134,6 +141,8 @@ def render_png(fig: plt.Figure, *, dpi: float = 100,
 
 def save_figure(fig: plt.Figure, path: str | Path, *, dpi: int = 100) -> Path:
     """Save ``fig`` as PNG atomically and close it (pixels as ``savefig``'s, see module notes)."""
+    import matplotlib.pyplot as plt
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
@@ -166,6 +175,8 @@ def write_run(outcome: RunOutcome, folder: str | Path, *, figures: bool = True) 
     backend = outcome.report["backend"]
     paths = [outcome.result.to_csv(out / f"{backend}.csv")]
     if figures:
+        from .figures import figures_for
+
         for name, fig in figures_for(outcome.experiment.id, {backend: outcome}).items():
             paths.append(save_figure(fig, out / f"{backend}-{name}.png"))
     outcome.report["artifacts"].extend(str(p) for p in paths)
@@ -178,6 +189,8 @@ def write_run(outcome: RunOutcome, folder: str | Path, *, figures: bool = True) 
 def write_experiment_figures(exp_id: str, runs: dict[str, RunOutcome],
                              out_dir: str | Path) -> dict[str, Path]:
     """Overlaid figures of one experiment across backends: ``<out>/<exp>/<name>.png``."""
+    from .figures import figures_for
+
     out = Path(out_dir) / exp_id
     return {name: save_figure(fig, out / f"{name}.png")
             for name, fig in figures_for(exp_id, runs).items()}
