@@ -77,6 +77,25 @@ def take_params(p: tuple, idx: np.ndarray) -> tuple:
     return tuple(v[idx] if isinstance(v, np.ndarray) else v for v in p)
 
 
+def stack_signals(rows: Sequence[dict | None]) -> dict[str, np.ndarray]:
+    """Per-robot ``signals`` dicts stacked by name: shape (N, *shape of the first robot's).
+
+    A robot that gave no dict, not that name, or another shape gets NaN there.
+    """
+    keys: dict[str, tuple] = {}
+    for r in rows:
+        for k, v in (r or {}).items():
+            keys.setdefault(k, np.shape(v))
+    out = {}
+    for k, shape in keys.items():
+        arr = np.full((len(rows), *shape), np.nan)
+        for i, r in enumerate(rows):
+            if r is not None and k in r and np.shape(r[k]) == shape:
+                arr[i] = np.asarray(r[k], dtype=float)
+        out[k] = arr
+    return out
+
+
 class ControllerBatch:
     """N controllers answered together (see the module docstring).
 
@@ -311,18 +330,7 @@ class PerRobot(ControllerBatch):
                 rows[i] = _guard(c, "signals", ti, c.signals, ti, Y[i].copy(), Z[i].copy())
             except ControllerFault as fault:
                 self.faults[i] = fault
-        keys: dict[str, tuple] = {}
-        for r in rows:
-            for k, v in (r or {}).items():
-                keys.setdefault(k, np.shape(v))
-        out = {}
-        for k, shape in keys.items():
-            arr = np.full((self.n, *shape), np.nan)
-            for i, r in enumerate(rows):
-                if r is not None and k in r and np.shape(r[k]) == shape:
-                    arr[i] = np.asarray(r[k], dtype=float)
-            out[k] = arr
-        return out
+        return stack_signals(rows)
 
 
 class ZeroBatch(ControllerBatch):

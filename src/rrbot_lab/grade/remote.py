@@ -264,18 +264,7 @@ class ControllerHost:
                                options=options or {})
         except ChildFault as fault:
             raise LoadFailure(fault.status, fault=fault) from None
-        ok = msg.get("ok")
-        if not isinstance(ok, dict):
-            error = msg.get("error")
-            if isinstance(error, str):
-                raise LoadFailure(_one_line(error))
-            fault = self._failed("new", None, False, timeout=self.limits.new_s)
-            raise LoadFailure(fault.status, fault=fault)
-        measures = ok.get("measures")
-        name = ok.get("class")
-        if measures not in ("state", "positions") or not isinstance(name, str):
-            fault = self._failed("new", None, False, timeout=self.limits.new_s)
-            raise LoadFailure(fault.status, fault=fault)
+        ok, name, measures = self._loaded(msg)
         return RemoteController(self, spec=spec, name=_one_line(name, 80), measures=measures,
                                 needs_acceleration=bool(ok.get("needs_acceleration")),
                                 own_advance=bool(ok.get("advance")),
@@ -297,8 +286,25 @@ class ControllerHost:
                                params=params, options=options or {}, n=int(n))
         except ChildFault as fault:
             raise LoadFailure(fault.status, fault=fault) from None
+        ok, name, measures = self._loaded(msg, n=n)
+        group = _Group(self, n)
+        return [RemoteController(self, spec=spec, name=_one_line(name, 80), measures=measures,
+                                 needs_acceleration=bool(ok.get("needs_acceleration")),
+                                 own_advance=bool(ok.get("advance")),
+                                 has_signals=bool(ok.get("signals")), group=(group, i))
+                for i in range(n)]
+
+    def _loaded(self, msg: dict, *, n: int | None = None) -> tuple[dict, str, str]:
+        """(reply, class name, measures) of the child's answer to ``new``/``new_many``.
+
+        Raises
+        ------
+        LoadFailure
+            The child reported an error, or answered something malformed (or for
+            another number of instances than ``n``).
+        """
         ok = msg.get("ok")
-        if not isinstance(ok, dict) or ok.get("n") != n:
+        if not isinstance(ok, dict) or (n is not None and ok.get("n") != n):
             error = msg.get("error")
             if isinstance(error, str):
                 raise LoadFailure(_one_line(error))
@@ -309,12 +315,7 @@ class ControllerHost:
         if measures not in ("state", "positions") or not isinstance(name, str):
             fault = self._failed("new", None, False, timeout=self.limits.new_s)
             raise LoadFailure(fault.status, fault=fault)
-        group = _Group(self, n)
-        return [RemoteController(self, spec=spec, name=_one_line(name, 80), measures=measures,
-                                 needs_acceleration=bool(ok.get("needs_acceleration")),
-                                 own_advance=bool(ok.get("advance")),
-                                 has_signals=bool(ok.get("signals")), group=(group, i))
-                for i in range(n)]
+        return ok, name, measures
 
     def call(self, module: str, function: str, *, args: list, index: int | None = None
              ) -> np.ndarray:
@@ -624,19 +625,9 @@ class RemoteBatch(ControllerBatch):
 
     def signals(self, t, Y, Z) -> dict:
         """The signals each robot's controller sent with this sample's torques."""
-        rows = self._sig or []
-        keys: dict = {}
-        for r in rows:
-            for k, v in (r or {}).items():
-                keys.setdefault(k, np.shape(v))
-        out = {}
-        for k, shape in keys.items():
-            arr = np.full((self.n, *shape), np.nan)
-            for i, r in enumerate(rows):
-                if r is not None and k in r and np.shape(r[k]) == shape:
-                    arr[i] = r[k]
-            out[k] = arr
-        return out
+        from ..control.batched import stack_signals
+
+        return stack_signals(self._sig or [None] * self.n)
 
 
 def _signals(sig) -> dict | None:

@@ -151,6 +151,52 @@ def _compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
 
 
+def build_library(src: str, *, stem: str) -> ctypes.CDLL:
+    """C source ``src`` compiled once into the model cache (named by its hash) and loaded.
+
+    The library is built in a temporary folder and moved into place atomically, so
+    parallel builds never see half a library.
+
+    Raises
+    ------
+    CompilerMissing
+        If no C compiler is found.
+    KernelBuildError
+        If the compiler fails (its first error line is in the message) or the built
+        library does not load.
+    """
+    digest = hashlib.sha256(src.encode()).hexdigest()[:16]
+    lib = cache_dir() / f"{stem}_{digest}.so"
+    if not lib.is_file():
+        cc = _compiler()
+        if cc is None:
+            raise CompilerMissing("no C compiler (set CC, or install cc/gcc): the compiled "
+                                  "kernel is not built here")
+        try:
+            lib.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+                c_file = Path(tmp) / f"{stem}.c"
+                c_file.write_text(src)
+                so = Path(tmp) / f"{stem}.so"
+                subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(so), str(c_file), "-lm"],
+                               check=True, capture_output=True, text=True, timeout=60)
+                os.replace(so, lib)  # atomic: parallel builds never see half a library
+        except subprocess.CalledProcessError as exc:
+            first = next((ln for ln in (exc.stderr or "").splitlines() if "error" in ln),
+                         (exc.stderr or "").strip()[:200])
+            raise KernelBuildError(f"{cc} failed on the kernel (exit {exc.returncode}): "
+                                   f"{first}") from None
+        except FileNotFoundError:
+            raise CompilerMissing(f"the C compiler {cc!r} does not exist: the compiled kernel "
+                                  "is not built here") from None
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise KernelBuildError(f"building the kernel with {cc} failed: {exc}") from None
+    try:
+        return ctypes.CDLL(str(lib))
+    except OSError as exc:
+        raise KernelBuildError(f"the built kernel {lib} does not load: {exc}") from None
+
+
 @cache
 def build() -> ctypes.CDLL:
     """The compiled kernel, building it into the model cache on first use.
@@ -168,37 +214,7 @@ def build() -> ctypes.CDLL:
         If the compiler fails on the kernel (its first error line is in the
         message) or the built library does not load.
     """
-    src = generated().C_ACCEL + _DP45
-    digest = hashlib.sha256(src.encode()).hexdigest()[:16]
-    lib = cache_dir() / f"rrbot_dp45_{digest}.so"
-    if not lib.is_file():
-        cc = _compiler()
-        if cc is None:
-            raise CompilerMissing("no C compiler (set CC, or install cc/gcc): the compiled "
-                                  "kernel is not built here")
-        try:
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-                c_file = Path(tmp) / "dp45.c"
-                c_file.write_text(src)
-                so = Path(tmp) / "dp45.so"
-                subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(so), str(c_file), "-lm"],
-                               check=True, capture_output=True, text=True, timeout=60)
-                os.replace(so, lib)  # atomic: parallel builds never see half a library
-        except subprocess.CalledProcessError as exc:
-            first = next((ln for ln in (exc.stderr or "").splitlines() if "error" in ln),
-                         (exc.stderr or "").strip()[:200])
-            raise KernelBuildError(f"{cc} failed on the kernel (exit {exc.returncode}): "
-                                   f"{first}") from None
-        except FileNotFoundError:
-            raise CompilerMissing(f"the C compiler {cc!r} does not exist: the compiled kernel "
-                                  "is not built here") from None
-        except (OSError, subprocess.SubprocessError) as exc:
-            raise KernelBuildError(f"building the kernel with {cc} failed: {exc}") from None
-    try:
-        dll = ctypes.CDLL(str(lib))
-    except OSError as exc:
-        raise KernelBuildError(f"the built kernel {lib} does not load: {exc}") from None
+    dll = build_library(generated().C_ACCEL + _DP45, stem="rrbot_dp45")
     dp = ctypes.POINTER(ctypes.c_double)
     dll.dp45.argtypes = [dp, ctypes.c_double, ctypes.c_double, dp, ctypes.c_double,
                          ctypes.c_double, dp, ctypes.c_int, dp, ctypes.c_double, ctypes.c_double,

@@ -129,34 +129,14 @@ def _accel_kernel():
     over N robots, built once into the model cache; None without a C compiler (then the
     generated Python code runs on NumPy arrays)."""
     import ctypes
-    import hashlib
-    import subprocess
-    import tempfile
-    from pathlib import Path
 
     from ..model import ckernel
-    from ..model.codegen import cache_dir, generated
+    from ..model.codegen import generated
 
-    src = "#include <math.h>\n" + generated().C_ACCEL + _ACCEL_N
-    lib = cache_dir() / f"rrbot_accel_n_{hashlib.sha256(src.encode()).hexdigest()[:16]}.so"
-    if not lib.is_file():
-        cc = ckernel._compiler()
-        if cc is None:
-            return None
-        try:
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-                c_file = Path(tmp) / "accel_n.c"
-                c_file.write_text(src)
-                so = Path(tmp) / "accel_n.so"
-                subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(so), str(c_file),
-                                "-lm"], check=True, capture_output=True, timeout=60)
-                os.replace(so, lib)  # atomic, as the kernel's
-        except (OSError, subprocess.SubprocessError):
-            return None
     try:
-        dll = ctypes.CDLL(str(lib))
-    except OSError:
+        dll = ckernel.build_library("#include <math.h>\n" + generated().C_ACCEL + _ACCEL_N,
+                                    stem="rrbot_accel_n")
+    except (ckernel.CompilerMissing, ckernel.KernelBuildError):
         return None
     dp, ci = ctypes.POINTER(ctypes.c_double), ctypes.c_int
     dll.accel_n.argtypes = [ci, dp, ci, dp, dp, ci, dp]
