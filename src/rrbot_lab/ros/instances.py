@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import xmlrpc.client
 
+from .master import xmlrpc_proxy
+
 __all__ = ["running_simulator"]
 
 
@@ -31,22 +33,14 @@ def running_simulator(master_uri: str, node: str = "/gazebo", *,
         registered one is gone (the master then lets a new one take the name).
     """
 
-    class _Transport(xmlrpc.client.Transport):
-        def make_connection(self, host):
-            conn = super().make_connection(host)
-            conn.timeout = timeout
-            return conn
-
     try:
-        code, _, uri = xmlrpc.client.ServerProxy(master_uri, transport=_Transport()).lookupNode(
-            "/rrbot_probe", node)
+        code, _, uri = xmlrpc_proxy(master_uri, timeout=timeout).lookupNode("/rrbot_probe", node)
     except (OSError, xmlrpc.client.Error, ValueError):
         return None
     if code != 1 or not uri:
         return None
     try:
-        code, _, pid = xmlrpc.client.ServerProxy(uri, transport=_Transport()).getPid(
-            "/rrbot_probe")
+        code, _, pid = xmlrpc_proxy(uri, timeout=timeout).getPid("/rrbot_probe")
     except (OSError, xmlrpc.client.Error, ValueError):
         return None  # registered but dead: a stale entry
     return f"node {node} at {uri}" + (f" (pid {pid})" if code == 1 else "")

@@ -34,6 +34,7 @@ __all__ = [
     "OwnMaster",
     "ensure_master",
     "free_port",
+    "xmlrpc_proxy",
     "loopback_env",
     "master_online",
     "master_uri",
@@ -68,8 +69,8 @@ def loopback_env(env: dict[str, str] | None = None, *, uri: str | None = None) -
     return out
 
 
-def master_online(uri: str, *, timeout: float = 1.0) -> bool:
-    """True when a ROS master answers ``getPid`` at ``uri`` within ``timeout`` s."""
+def xmlrpc_proxy(uri: str, *, timeout: float) -> xmlrpc.client.ServerProxy:
+    """An XML-RPC proxy of a ROS master or node whose calls give up after ``timeout`` s."""
 
     class _Transport(xmlrpc.client.Transport):
         def make_connection(self, host):
@@ -77,8 +78,13 @@ def master_online(uri: str, *, timeout: float = 1.0) -> bool:
             conn.timeout = timeout
             return conn
 
+    return xmlrpc.client.ServerProxy(uri, transport=_Transport())
+
+
+def master_online(uri: str, *, timeout: float = 1.0) -> bool:
+    """True when a ROS master answers ``getPid`` at ``uri`` within ``timeout`` s."""
     try:
-        code, _, _ = xmlrpc.client.ServerProxy(uri, transport=_Transport()).getPid("/rrbot_probe")
+        code, _, _ = xmlrpc_proxy(uri, timeout=timeout).getPid("/rrbot_probe")
         return code == 1
     except (OSError, xmlrpc.client.Error, ValueError):
         return False
