@@ -250,8 +250,11 @@ def test_a_second_simulator_is_refused_and_the_first_lives_on(tmp_path):
 
 def test_duration_exits_and_trajectory_is_written(ros, tmp_path):  # noqa: F811
     traj = tmp_path / "traj.npz"
-    sim = ros.start_sim("--rtf", "10", "--duration", "1", "--trajectory", str(traj))
+    # paused until the command is connected: at RTF 10 the second of sim time is 0.1 s of
+    # wall time, over before a publisher could connect
+    sim = ros.start_sim("--rtf", "10", "--duration", "1", "--trajectory", str(traj), "--paused")
     ros.publisher(2).publish(1.0)
+    ros.call("unpause_physics")
     t0 = time.monotonic()
     assert sim.wait(timeout=30) == 0
     assert time.monotonic() - t0 < 5
