@@ -10,7 +10,13 @@ from those finished runs, in this one process, several ways in turn:
 * ``draw once``    — the layout engine run once, then one draw (no disabled draw);
 * ``+ tick memo``  — and each axis's ticks computed once per axes position
   while the figure renders (artifacts._tick_memo);
-* ``render_png``   — and the PNG written as RGB at zlib level 3 (what the lab does now);
+* ``render_png``   — and the PNG written as RGB at zlib level 3, each figure laid
+  out by its own constrained layout (``figures_layout.per_figure_layout``);
+* ``+ fixed layout`` — and a figure of a kind already laid out in this process
+  reuses that layout (report/figures_layout.py; what the lab does now): the pixels
+  differ from savefig's (the axes sit where the first figure of the kind put
+  them), so instead every figure is checked to have nothing clipped or
+  overlapping (``figures_layout.layout_problems``), and how many reused a layout is printed;
 * ``(no layout)``  — for reference only, not used: ``render_png`` with the layout
   engine switched off (axes where ``plt.subplots`` puts them, so the pixels differ):
   what a fixed layout per figure kind, instead of constrained layout per figure,
@@ -19,7 +25,7 @@ from those finished runs, in this one process, several ways in turn:
 Each figure is built afresh for every way (building is timed on its own) and
 the ways alternate figure by figure, so a busy machine slows them alike;
 times are process CPU seconds (medians over repeats), with wall seconds beside.
-Every way's pixels are checked equal to ``savefig``'s. Target: the figure
+Every way's pixels but the fixed layout's are checked equal to ``savefig``'s. Target: the figure
 phase at least 3× faster than ``savefig`` at the same content and resolution.
 
 Usage: ``.venv/bin/python benchmarks/bench_figures.py [--repeats N]``
@@ -43,7 +49,7 @@ from PIL import Image
 
 from rrbot_lab.experiments.registry import all_experiments
 from rrbot_lab.experiments.runner import run_experiment
-from rrbot_lab.report import artifacts, figures_tracking
+from rrbot_lab.report import artifacts, figures_layout, figures_tracking
 from rrbot_lab.report.figures import figures_for
 from rrbot_lab.report.figures_passive import discrepancy_figure
 from rrbot_lab.report.lab import COMPARISONS
@@ -107,11 +113,19 @@ WAYS = {
     "savefig": _savefig,
     "draw once": lambda f: _draw_once(f, memo=False, rgb_level=None),
     "+ tick memo": lambda f: _draw_once(f, memo=True, rgb_level=None),
-    "render_png": lambda f: artifacts.render_png(f, dpi=DPI),
+    "render_png": lambda f: _per_figure(f),
 }
-#: measured, not checked for equal pixels (they differ by design)
+#: checked for nothing clipped or overlapping, not for equal pixels (the axes move)
+FIXED = {"+ fixed layout": lambda f: artifacts.render_png(f, dpi=DPI)}
+#: measured, not checked (the pixels differ by design, and labels may be clipped)
 REFERENCE_ONLY = {"(no layout)": lambda f: (f.set_layout_engine("none"),
                                             artifacts.render_png(f, dpi=DPI))[1]}
+_clipped: list[str] = []
+
+
+def _per_figure(fig) -> bytes:
+    with figures_layout.per_figure_layout():
+        return artifacts.render_png(fig, dpi=DPI)
 
 
 def _pixels(png: bytes) -> np.ndarray:
@@ -127,7 +141,7 @@ def main() -> None:
     n_figs = 0
     print(f"ran every experiment on model and physics and the a1 study in "
           f"{time.perf_counter() - t0:.1f} s")
-    ways = {**WAYS, **REFERENCE_ONLY}
+    ways = {**WAYS, **FIXED, **REFERENCE_ONLY}
     cpu = {w: [] for w in ["build", *ways]}
     wall = {w: [] for w in ["build", *ways]}
     sizes = dict.fromkeys(ways, 0)
@@ -143,13 +157,18 @@ def main() -> None:
                 c1, w1 = time.process_time(), time.perf_counter()
                 pngs = {name: ways[way](fig) for name, fig in figs.items()}
                 c2, w2 = time.process_time(), time.perf_counter()
-                for fig in figs.values():
+                for name, fig in figs.items():
+                    if way in FIXED:  # as drawn: nothing clipped or overlapping
+                        _clipped.extend(f"{group}/{name}: {b}"
+                                        for b in figures_layout.layout_problems(fig))
+                        if not rep:
+                            sizes[way] += len(pngs[name])
                     plt.close(fig)
                 tot_c["build"] += (c1 - c0) / len(ways)
                 tot_w["build"] += (w1 - w0) / len(ways)
                 tot_c[way] += c2 - c1
                 tot_w[way] += w2 - w1
-                if rep or way in REFERENCE_ONLY:
+                if rep or way in REFERENCE_ONLY or way in FIXED:
                     continue
                 for name, png in pngs.items():
                     sizes[way] += len(png)
@@ -165,21 +184,28 @@ def main() -> None:
             wall[k].append(tot_w[k])
     med = {k: float(np.median(v)) for k, v in cpu.items()}
     medw = {k: float(np.median(v)) for k, v in wall.items()}
+    if _clipped:
+        raise SystemExit("clipped or overlapping with a fixed layout:\n" + "\n".join(_clipped))
+    st = figures_layout.stats()
     print(f"{n_figs} figures, median of {args.repeats}: CPU s (wall s); same pixels in "
-          f"every way but {', '.join(REFERENCE_ONLY)}")
+          f"every way but {', '.join([*FIXED, *REFERENCE_ONLY])}; fixed layout: nothing "
+          f"clipped or overlapping, {st['reused']} figures reused their kind's layout, "
+          f"{st['laid_out']} laid out ({st['refit']} after failing the check)")
     print(f"  build the figures (the same in every way) {med['build']:6.2f} "
           f"({medw['build']:.2f})")
     prev = None
     for way in ways:
-        step = f"   step ×{med[prev] / med[way]:.2f}" if prev and way in WAYS else ""
-        print(f"  {way:<12} render+write {med[way]:6.2f} ({medw[way]:.2f})   "
+        step = (f"   step ×{med[prev] / med[way]:.2f}"
+                if prev and way not in REFERENCE_ONLY else "")
+        print(f"  {way:<14} render+write {med[way]:6.2f} ({medw[way]:.2f})   "
               f"×{med['savefig'] / med[way]:.2f} vs savefig{step}   "
-              + (f"PNG {sizes[way] / 1e6:.2f} MB" if way in WAYS else "(reference only)"))
+              + (f"PNG {sizes[way] / 1e6:.2f} MB" if way not in REFERENCE_ONLY
+                 else "(reference only)"))
         prev = way
     base = med["build"] + med["savefig"]
-    now = med["build"] + med["render_png"]
+    now = med["build"] + med["+ fixed layout"]
     print(f"figure phase (build + render + write): savefig {base:.2f} s -> render_png "
-          f"{now:.2f} s CPU: ×{base / now:.2f}   (target ×3)")
+          f"with fixed layouts {now:.2f} s CPU: ×{base / now:.2f}   (target ×3)")
 
 
 if __name__ == "__main__":

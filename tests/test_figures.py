@@ -1,12 +1,20 @@
 """Figures drawn faster look the same (issue 15, item 3).
 
-Two checks against an independent reference:
+Three checks against an independent reference:
 
-* ``render_png`` (layout once, one draw, tick memo, RGB PNG at zlib level 3)
-  against matplotlib's own ``fig.savefig(dpi=100, format="png")``: the decoded
-  pixels must be identical, for real figures of real runs (states, torques,
-  eigenvalues, log-scale estimation error, symlog tracking errors, the robust
-  term, α̂ panels, the a5 comparison);
+* ``render_png`` with each figure's own layout (layout once, one draw, tick
+  memo, RGB PNG at zlib level 3) against matplotlib's own
+  ``fig.savefig(dpi=100, format="png")``: the decoded pixels must be identical,
+  for real figures of real runs (states, torques, eigenvalues, log-scale
+  estimation error, symlog tracking errors, the robust term, α̂ panels, the a5
+  comparison);
+* a figure reusing the layout of an earlier figure of its kind: nothing
+  clipped or overlapping (every axes' tight box, the suptitle and figure
+  legends inside the figure and apart, measured by matplotlib's own
+  ``get_tightbbox``), the same content as with its own layout (limits, data,
+  labels, titles, legends, size), and the pixels ``savefig`` gives for the
+  figure with its axes where they were put; a figure whose labels would not
+  fit the reused layout gets its own;
 * a decimated long line against the same line drawn from every sample, rendered
   to PNG: nearly the same pixels (threshold below), while naive decimation to
   the same number of points (every k-th sample) is visibly different.
@@ -26,7 +34,7 @@ from PIL import Image
 
 from rrbot_lab.experiments.registry import get
 from rrbot_lab.experiments.runner import RunOutcome, run_experiment
-from rrbot_lab.report import figures_tracking
+from rrbot_lab.report import figures_layout, figures_tracking
 from rrbot_lab.report.artifacts import render_png
 from rrbot_lab.report.figures import (
     decimate,
@@ -83,7 +91,8 @@ def test_render_png_gives_the_pixels_savefig_gives(real_runs):
     n = 0
     for group, make in _figure_sets(real_runs).items():
         ref = {k: _savefig(f) for k, f in make().items()}
-        new = {k: render_png(f, dpi=DPI) for k, f in make().items()}
+        with figures_layout.per_figure_layout():
+            new = {k: render_png(f, dpi=DPI) for k, f in make().items()}
         plt.close("all")
         assert set(new) == set(ref)
         for name in ref:
@@ -94,6 +103,108 @@ def test_render_png_gives_the_pixels_savefig_gives(real_runs):
                                     f"first at (row, col) {tuple(diff[0])}")
             n += 1
     assert n == 8  # the sets above
+
+
+def _content(fig) -> dict:
+    """What a figure shows, whatever the layout: size, limits, scales, data, every text."""
+    axes = []
+    for ax in fig.axes:
+        axes.append({
+            "lim": (ax.get_xlim(), ax.get_ylim()), "scale": (ax.get_xscale(), ax.get_yscale()),
+            "labels": (ax.get_xlabel(), ax.get_ylabel(), ax.get_title(),
+                       ax.get_title("left"), ax.get_title("right")),
+            "legend": [t.get_text() for t in ax.legend_.texts] if ax.legend_ else None,
+            "lines": [(ln.get_xydata().tobytes(), ln.get_color(), ln.get_linestyle())
+                      for ln in ax.lines],
+            "collections": [c.get_offsets().tobytes() for c in ax.collections],
+            "patches": len(ax.patches),
+        })
+    return {"size": tuple(fig.get_size_inches()), "dpi": fig.dpi, "axes": axes,
+            "suptitle": fig.get_suptitle(),
+            "legends": [[t.get_text() for t in lg.texts] for lg in fig.legends]}
+
+
+def _matplotlib_problems(fig) -> list[str]:
+    """Clipped or overlapping, measured with matplotlib's own ``get_tightbbox``."""
+    r = fig.canvas.get_renderer()
+    boxes = [(f"axes {i}", ax.get_tightbbox(r)) for i, ax in enumerate(fig.axes)]
+    boxes += [("suptitle", fig._suptitle.get_window_extent(r))] if fig._suptitle else []
+    boxes += [(f"legend {i}", lg.get_window_extent(r)) for i, lg in enumerate(fig.legends)]
+    w, h = fig.bbox.width, fig.bbox.height
+    bad = [n for n, b in boxes if b.x0 < -0.5 or b.y0 < -0.5 or b.x1 > w + 0.5 or b.y1 > h + 0.5]
+    for i, (na, a) in enumerate(boxes):
+        for nb, b in boxes[i + 1:]:
+            if min(a.x1, b.x1) - max(a.x0, b.x0) > 0.5 and min(a.y1, b.y1) - max(a.y0, b.y0) > 0.5:
+                bad.append(f"{na} overlaps {nb}")
+    return bad
+
+
+def test_a_reused_layout_clips_nothing_and_shows_the_same(real_runs):
+    """Reference: the same figure with its own constrained layout, and savefig at the
+    reused positions. The a3-observer runs (model and physics: states, torques) and the
+    a6-adaptive ones (tracking errors) lay the kinds out; the a5-robust run (model only:
+    other data, tick labels, legends) reuses their layouts."""
+    figures_layout.forget()
+    first = [*figures_for("a3-observer", real_runs["a3-observer"]).values(),
+             figures_for("a6-adaptive", real_runs["a6-adaptive"])["errors"]]
+    for f in first:
+        render_png(f, dpi=DPI)
+    plt.close("all")
+    before = figures_layout.stats()
+    figs = _pick(figures_for("a5-robust", real_runs["a5-robust"]), ("states", "inputs", "errors"))
+    pngs = {k: render_png(f, dpi=DPI) for k, f in figs.items()}
+    after = figures_layout.stats()
+    assert after["reused"] - before["reused"] == 3 and after["refit"] == before["refit"]
+    with figures_layout.per_figure_layout():
+        own = _pick(figures_for("a5-robust", real_runs["a5-robust"]), ("states", "inputs",
+                                                                        "errors"))
+        for f in own.values():
+            render_png(f, dpi=DPI)
+    moved = {}
+    for k, fig in figs.items():
+        assert _matplotlib_problems(fig) == [], k
+        assert figures_layout.layout_problems(fig) == [], k
+        assert _content(fig) == _content(own[k]), k
+        # the suptitle where constrained layout puts it (its y follows only the padding)
+        assert fig._suptitle.get_position() == own[k]._suptitle.get_position(), k
+        moved[k] = max(np.abs(np.subtract(a.get_position().bounds, b.get_position().bounds))
+                       .max() for a, b in zip(fig.axes, own[k].axes, strict=True))
+        a, b = _pixels(pngs[k]), _pixels(_savefig(fig))  # savefig: the same positions now
+        assert a.shape == b.shape == (*(DPI * fig.get_size_inches()[::-1]).astype(int), 4)
+        assert not (a != b).any(), f"{k}: {int((a != b).any(axis=-1).sum())} pixels differ"
+    assert max(moved.values()) > 1e-3, moved  # at least one layout really was another figure's
+    plt.close("all")
+
+
+def _states_of(scale: float):
+    t = np.linspace(0.0, 5.0, 501)
+    x = scale * np.stack([np.sin(t), np.cos(t), np.sin(2 * t), np.cos(3 * t)], axis=1)
+    res = SimResult(t=t, x=x, u=np.zeros((501, 2)), backend="model", plant="course")
+    return plot_states({"model": RunOutcome(experiment=get("a2-lqr"), result=res, design={})})
+
+
+def test_a_figure_whose_labels_do_not_fit_the_reused_layout_gets_its_own():
+    """θ in ±0.6° then ±86 000°: tick labels 3 then 7 characters wide, the second figure's
+    left labels would stick out of the reused layout; it is laid out afresh (and its layout
+    is the one reused next)."""
+    figures_layout.forget()
+    narrow = _states_of(0.01)
+    render_png(narrow, dpi=DPI)
+    before = figures_layout.stats()
+    wide = _states_of(1500.0)
+    render_png(wide, dpi=DPI)
+    after = figures_layout.stats()
+    assert after["refit"] - before["refit"] == 1
+    assert _matplotlib_problems(wide) == []
+    # the reused layout really did not fit: forced onto this figure, something is clipped
+    forced = _states_of(1500.0)
+    for ax, ref in zip(forced.axes, narrow.axes, strict=True):
+        ax._set_position(ref.get_position().bounds, which="both")
+    forced.set_layout_engine("none")
+    forced._suptitle.set_position(narrow._suptitle.get_position())
+    render_png(forced, dpi=DPI)
+    assert _matplotlib_problems(forced) != []
+    plt.close("all")
 
 
 N_LONG = 80_000

@@ -1,9 +1,15 @@
 """Write a run's files: CSV, JSON, figures (atomically: nothing half-written survives).
 
-Figures are rendered by :func:`render_png`, which gives the pixels
-``fig.savefig(path, dpi=dpi, format="png")`` gives, for less work
-(``benchmarks/bench_figures.py`` measures each step against ``savefig``):
+Figures are rendered by :func:`render_png` (``benchmarks/bench_figures.py``
+measures each step against ``savefig``):
 
+* a figure of a kind already laid out in this process takes that layout
+  instead of running constrained layout, and is checked to have nothing
+  clipped or overlapping (laid out afresh if it has): see
+  :mod:`.figures_layout`. Its pixels are those ``savefig`` gives for the figure
+  with its axes there; with :func:`.figures_layout.per_figure_layout`, or for
+  the first figure of a kind, they are those of ``fig.savefig(path, dpi=dpi,
+  format="png")``;
 * the layout engine (constrained layout) runs once, then the figure is drawn
   once; ``savefig`` draws it twice (a draw with rendering disabled to trigger
   the layout, then the real one);
@@ -33,6 +39,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..sim.result import atomic_write_text
+from . import figures_layout
 
 if TYPE_CHECKING:
     import matplotlib.pyplot as plt
@@ -100,13 +107,15 @@ def _tick_memo() -> Iterator[None]:
 
 def render_png(fig: plt.Figure, *, dpi: float = 100,
                compress_level: int = PNG_COMPRESS_LEVEL) -> bytes:
-    """The PNG ``fig.savefig(..., dpi=dpi, format="png")`` writes, rendered with less work.
+    """A PNG of ``fig`` as ``fig.savefig(..., dpi=dpi, format="png")`` draws it, for less work.
 
     Parameters
     ----------
     fig : Figure
-        Any matplotlib figure (its layout engine, if any, is run once and then
-        switched off: the figure keeps the layout it was drawn with).
+        Any matplotlib figure. Its layout engine, if any, is run once (or, for a
+        figure of a kind laid out before, the kind's layout is reused if nothing
+        is then clipped or overlapping) and then switched off: the figure keeps
+        the layout it was drawn with.
     dpi : float
         Resolution, dots per inch (the figure's size in pixels is ``figsize * dpi``).
     compress_level : int
@@ -127,10 +136,22 @@ def render_png(fig: plt.Figure, *, dpi: float = 100,
         fig.set_dpi(dpi)
     with _tick_memo():
         engine = fig.get_layout_engine()
+        key = figures_layout.apply(fig) if engine is not None and fig.axes else None
+        if key is not None:  # laid out as the last figure of its kind: check it after the draw
+            canvas.draw()
+            if figures_layout.layout_problems(fig, canvas.get_renderer()):
+                figures_layout._count("refit")
+                fig.set_layout_engine(engine)  # something would be clipped: lay it out
+            else:
+                figures_layout._count("reused")
+                engine = None
         if engine is not None and fig.axes:
             engine.execute(fig)
+            if figures_layout.remember(fig):
+                figures_layout._count("laid_out")
             fig.set_layout_engine("none")
-        canvas.draw()
+        if key is None or engine is not None:
+            canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
     img = Image.fromarray(rgba[..., :3] if (rgba[..., 3] == 255).all() else rgba)
     buf = io.BytesIO()

@@ -1,0 +1,205 @@
+"""One layout per figure kind: constrained layout runs once, later figures reuse it.
+
+Constrained layout is a large part of drawing a figure (it measures every
+axes' ticks, tick labels and labels twice and solves for the axes' positions),
+and the lab draws the same kinds of figure over and over: the same grid of
+panels, the same figure size, labels, titles and legends, only other data (so
+other tick labels). :func:`apply` looks a figure's *kind* up (:func:`kind_key`:
+figure size and dpi, every axes' cell in its grid, which titles and labels it
+has, its scales, the figure's suptitle and outside legends) and, if a figure of
+that kind was laid out before in this process, puts the axes (and the
+suptitle) where that layout put them instead of running the layout engine.
+
+The reused layout is checked after the draw (:func:`layout_problems`): every axes' tight
+box (tick labels, labels, title, legend) and every figure-level text inside
+the figure, and no two of them overlapping. A figure that fails (wider tick
+labels than the first of its kind, say) is laid out by constrained layout
+after all and drawn again, and its layout becomes the one its kind reuses.
+So nothing is clipped or overlaps, which ``tests/test_figures.py`` checks on
+real figures, and data are drawn as they were (same axes, limits, ticks).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from collections.abc import Iterator
+
+__all__ = ["apply", "forget", "kind_key", "layout_problems", "per_figure_layout", "remember",
+           "stats"]
+
+#: kind -> {"axes": [position bounds (figure fraction)], "suptitle": (x, y) or None}
+_TEMPLATES: dict[tuple, dict] = {}
+_lock = threading.Lock()
+_state = {"on": True}
+#: reused / laid out afresh / reused, failed the check and laid out afresh (this process)
+_stats = {"reused": 0, "laid_out": 0, "refit": 0}
+#: pixels two boxes may share, or a box may stick out of the figure, before it counts
+TOLERANCE_PX = 0.5
+
+
+def stats() -> dict[str, int]:
+    """How many figures reused a layout, were laid out, or failed the check (a copy)."""
+    return dict(_stats)
+
+
+def forget() -> None:
+    """Drop every remembered layout (the next figure of each kind is laid out afresh)."""
+    with _lock:
+        _TEMPLATES.clear()
+
+
+@contextlib.contextmanager
+def per_figure_layout() -> Iterator[None]:
+    """Within this block every figure runs its own layout engine (as ``savefig`` does)."""
+    before = _state["on"]
+    _state["on"] = False
+    try:
+        yield
+    finally:
+        _state["on"] = before
+
+
+def _text_key(t) -> tuple:
+    return (bool(t.get_text()), t.get_fontsize(), t.get_fontweight(), t.get_rotation())
+
+
+def kind_key(fig) -> tuple | None:
+    """What a figure's constrained layout depends on, apart from the tick labels' text.
+
+    Returns ``None`` for figures whose layout is not reused: no constrained
+    layout engine, an axes outside a grid (a colorbar, an inset), subfigures,
+    ``supxlabel``/``supylabel``.
+    """
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    engine = fig.get_layout_engine()
+    if not isinstance(engine, ConstrainedLayoutEngine) or not fig.axes or fig.subfigs:
+        return None
+    if getattr(fig, "_supxlabel", None) is not None or getattr(fig, "_supylabel", None) is not None:
+        return None
+    axes = []
+    for ax in fig.axes:
+        ss = ax.get_subplotspec()
+        if ss is None or not ax.get_in_layout():
+            return None
+        grid = ss.get_gridspec()
+        axes.append((
+            grid.nrows, grid.ncols, tuple(grid.get_width_ratios() or ()),
+            tuple(grid.get_height_ratios() or ()), ss.rowspan.start, ss.rowspan.stop,
+            ss.colspan.start, ss.colspan.stop, ax.get_xscale(), ax.get_yscale(),
+            _text_key(ax.xaxis.label), _text_key(ax.yaxis.label),
+            ax.xaxis.get_label_position(), ax.yaxis.get_label_position(),
+            *(_text_key(t) for t in (ax.title, ax._left_title, ax._right_title)),
+            ax.get_aspect(), ax.get_adjustable(),
+        ))
+    sup = fig._suptitle
+    legends = tuple((getattr(lg, "_outside_loc", None), lg._loc, lg._ncols, len(lg.texts))
+                    for lg in fig.legends)
+    return (tuple(fig.get_size_inches()), float(fig.dpi), tuple(engine.get().items()),
+            tuple(axes), None if sup is None else _text_key(sup), legends)
+
+
+def apply(fig) -> tuple | None:
+    """Lay ``fig`` out as the last figure of its kind was, and switch its layout engine off.
+
+    Returns the kind's key if a layout was reused (check it with :func:`layout_problems`
+    after the draw), ``None`` if ``fig`` must be laid out by its own engine.
+    """
+    if not _state["on"]:
+        return None
+    key = kind_key(fig)
+    with _lock:
+        tpl = _TEMPLATES.get(key) if key is not None else None
+    if tpl is None:
+        return None
+    for ax, bounds in zip(fig.axes, tpl["axes"], strict=True):
+        ax._set_position(bounds, which="both")  # what constrained layout itself calls
+    if tpl["suptitle"] is not None and fig._suptitle is not None:
+        fig._suptitle.set_position(tpl["suptitle"])
+    fig.set_layout_engine("none")
+    return key
+
+
+def remember(fig, key: tuple | None = None) -> bool:
+    """Keep ``fig``'s layout (just computed by its engine) as the one its kind reuses.
+
+    Returns whether it was kept (not inside :func:`per_figure_layout`, and a kind
+    whose layout is reused: see :func:`kind_key`).
+    """
+    if not _state["on"]:
+        return False
+    if key is None:
+        key = kind_key(fig)
+    if key is None:
+        return False
+    tpl = {"axes": [tuple(ax.get_position(original=False).bounds) for ax in fig.axes],
+           "suptitle": None if fig._suptitle is None else fig._suptitle.get_position()}
+    with _lock:
+        _TEMPLATES[key] = tpl
+    return True
+
+
+def _axis_texts(axis) -> list:
+    """The texts an axis drew: tick labels, offset text, label (as ``Axis.get_tightbbox``)."""
+    texts = [lab for tick in axis._update_ticks() for lab in (tick.label1, tick.label2)
+             if lab.get_visible() and lab.get_text()]
+    return texts + [t for t in (axis.offsetText, axis.label)
+                    if t.get_visible() and t.get_text()]
+
+
+def _tight_box(ax, renderer):
+    """``ax.get_tightbbox(renderer)`` of an axes as drawn, for less work.
+
+    The union of the axes' box, its spines (with their tick marks), its axes' drawn
+    texts, titles and legend, each where
+    the draw put it (``get_tightbbox`` re-runs label placement, measuring the
+    tick labels of every axes sharing an axis again).
+    """
+    from matplotlib.transforms import Bbox
+
+    arts = [*_axis_texts(ax.xaxis), *_axis_texts(ax.yaxis),
+            *(t for t in (ax.title, ax._left_title, ax._right_title)
+              if t.get_visible() and t.get_text())]
+    boxes = [ax.bbox, *(a.get_window_extent(renderer) for a in arts),  # spines: with ticks
+             *(sp.get_window_extent(renderer) for sp in ax.spines.values() if sp.get_visible())]
+    if ax.legend_ is not None and ax.legend_.get_visible():
+        boxes.append(ax.legend_.get_window_extent(renderer))
+    return Bbox.union([b for b in boxes if b._is_finite()])
+
+
+def _boxes(fig, renderer) -> list[tuple[str, object]]:
+    out = [(f"axes {i}", _tight_box(ax, renderer)) for i, ax in enumerate(fig.axes)]
+    texts = [("suptitle", fig._suptitle)] if fig._suptitle is not None else []
+    texts += [(f"legend {i}", lg) for i, lg in enumerate(fig.legends)]
+    for name, art in texts:
+        if art.get_visible():
+            out.append((name, art.get_window_extent(renderer)))
+    return [(n, b) for n, b in out if b is not None and b.width > 0 and b.height > 0]
+
+
+def layout_problems(fig, renderer=None) -> list[str]:
+    """What is clipped or overlaps in ``fig`` as drawn: empty if nothing.
+
+    Every axes' tight box (ticks, tick labels, axis labels, title, legend), the
+    suptitle and every figure legend must lie inside the figure, and no two of
+    them may overlap (by more than :data:`TOLERANCE_PX`).
+    """
+    if renderer is None:
+        renderer = fig.canvas.get_renderer()
+    boxes = _boxes(fig, renderer)
+    w, h = fig.bbox.width, fig.bbox.height
+    tol = TOLERANCE_PX
+    bad = [f"{n} outside the figure" for n, b in boxes
+           if b.x0 < -tol or b.y0 < -tol or b.x1 > w + tol or b.y1 > h + tol]
+    for i, (na, a) in enumerate(boxes):
+        for nb, b in boxes[i + 1:]:
+            if (min(a.x1, b.x1) - max(a.x0, b.x0) > tol
+                    and min(a.y1, b.y1) - max(a.y0, b.y0) > tol):
+                bad.append(f"{na} overlaps {nb}")
+    return bad
+
+
+def _count(what: str) -> None:
+    with _lock:
+        _stats[what] += 1
