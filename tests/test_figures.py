@@ -207,6 +207,45 @@ def test_a_figure_whose_labels_do_not_fit_the_reused_layout_gets_its_own():
     plt.close("all")
 
 
+_FRESH = """
+import json, numpy as np
+from rrbot_lab.experiments.registry import get
+from rrbot_lab.experiments.runner import RunOutcome
+from rrbot_lab.report import figures_layout
+from rrbot_lab.report.artifacts import render_png
+from rrbot_lab.report.figures import plot_states
+from rrbot_lab.sim.result import SimResult
+t = np.linspace(0.0, 5.0, 501)
+res = SimResult(t=t, x=np.stack([np.sin(t)] * 4, axis=1), u=np.zeros((501, 2)),
+                backend="model", plant="course")
+fig = plot_states({"model": RunOutcome(experiment=get("a2-lqr"), result=res, design={})})
+render_png(fig)
+print(json.dumps({**figures_layout.stats(), "problems": figures_layout.layout_problems(fig),
+                  "axes": [ax.get_position().bounds for ax in fig.axes]}))
+"""
+
+
+def test_layouts_are_kept_for_the_next_process(tmp_path):
+    """A fresh process (as each `rrbot run`) reuses the layout an earlier one stored."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "RRBOT_CACHE_DIR": str(tmp_path)}
+
+    def fresh() -> dict:
+        p = subprocess.run([sys.executable, "-c", _FRESH], env=env, capture_output=True,
+                           text=True, timeout=120, check=True)
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first, second = fresh(), fresh()
+    assert (first["laid_out"], first["reused"]) == (1, 0)
+    assert (second["laid_out"], second["reused"], second["refit"]) == (0, 1, 0)
+    assert second["problems"] == [] and second["axes"] == first["axes"]
+    assert len(list(tmp_path.glob("figure-layouts-mpl*.json"))) == 1
+
+
 N_LONG = 80_000
 
 

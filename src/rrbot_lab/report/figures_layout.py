@@ -17,21 +17,29 @@ labels than the first of its kind, say) is laid out by constrained layout
 after all and drawn again, and its layout becomes the one its kind reuses.
 So nothing is clipped or overlaps, which ``tests/test_figures.py`` checks on
 real figures, and data are drawn as they were (same axes, limits, ticks).
+
+The layouts are also kept on disk (:func:`store_path`, in the model cache, one
+file per matplotlib version) and read by the first figure of a process, so a
+single ``rrbot run`` and every lab worker start with the kinds already laid out;
+a layout read there is checked like any other.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 
 __all__ = ["apply", "forget", "kind_key", "layout_problems", "per_figure_layout", "remember",
-           "stats"]
+           "stats", "store_path"]
 
-#: kind -> {"axes": [position bounds (figure fraction)], "suptitle": (x, y) or None}
+#: kind (its key as JSON) -> {"axes": [position bounds (figure fraction)],
+#: "suptitle": (x, y) or None}
 _TEMPLATES: dict[tuple, dict] = {}
 _lock = threading.Lock()
-_state = {"on": True}
+_state = {"on": True, "read": False}
 #: reused / laid out afresh / reused, failed the check and laid out afresh (this process)
 _stats = {"reused": 0, "laid_out": 0, "refit": 0}
 #: pixels two boxes may share, or a box may stick out of the figure, before it counts
@@ -44,9 +52,55 @@ def stats() -> dict[str, int]:
 
 
 def forget() -> None:
-    """Drop every remembered layout (the next figure of each kind is laid out afresh)."""
+    """Drop every remembered layout, here and on disk (each kind is laid out afresh)."""
     with _lock:
         _TEMPLATES.clear()
+        _state["read"] = True
+        store_path().unlink(missing_ok=True)
+
+
+def store_path() -> Path:
+    """The file the layouts are kept in: ``<model cache>/figure-layouts-mpl<version>.json``."""
+    import matplotlib
+
+    from ..model.codegen import cache_dir
+
+    return cache_dir() / f"figure-layouts-mpl{matplotlib.__version__}.json"
+
+
+def _json_key(key: tuple) -> str:
+    return json.dumps(key, default=lambda o: o.item())  # NumPy scalars as Python numbers
+
+
+def _read_store() -> dict:
+    try:
+        data = json.loads(store_path().read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _load_store() -> None:
+    """Add the layouts kept on disk to this process's (once; those learned here win)."""
+    if _state["read"]:
+        return
+    _state["read"] = True
+    for k, tpl in _read_store().items():
+        if isinstance(tpl, dict) and isinstance(tpl.get("axes"), list):
+            _TEMPLATES.setdefault(k, {"axes": [tuple(b) for b in tpl["axes"]],
+                                      "suptitle": None if tpl.get("suptitle") is None
+                                      else tuple(tpl["suptitle"])})
+
+
+def _write_store(key: str, tpl: dict) -> None:
+    from ..sim.result import atomic_write_text
+
+    data = _read_store()  # another process may have added kinds since this one read them
+    data[key] = tpl
+    try:
+        atomic_write_text(store_path(), json.dumps(data, default=lambda o: o.item()))
+    except OSError:  # a read-only cache: layouts are then kept in this process only
+        pass
 
 
 @contextlib.contextmanager
@@ -109,9 +163,13 @@ def apply(fig) -> tuple | None:
     if not _state["on"]:
         return None
     key = kind_key(fig)
+    if key is None:
+        return None
+    key = _json_key(key)
     with _lock:
-        tpl = _TEMPLATES.get(key) if key is not None else None
-    if tpl is None:
+        _load_store()
+        tpl = _TEMPLATES.get(key)
+    if tpl is None or len(tpl["axes"]) != len(fig.axes):
         return None
     for ax, bounds in zip(fig.axes, tpl["axes"], strict=True):
         ax._set_position(bounds, which="both")  # what constrained layout itself calls
@@ -121,7 +179,7 @@ def apply(fig) -> tuple | None:
     return key
 
 
-def remember(fig, key: tuple | None = None) -> bool:
+def remember(fig, key: str | None = None) -> bool:
     """Keep ``fig``'s layout (just computed by its engine) as the one its kind reuses.
 
     Returns whether it was kept (not inside :func:`per_figure_layout`, and a kind
@@ -130,13 +188,17 @@ def remember(fig, key: tuple | None = None) -> bool:
     if not _state["on"]:
         return False
     if key is None:
-        key = kind_key(fig)
-    if key is None:
-        return False
-    tpl = {"axes": [tuple(ax.get_position(original=False).bounds) for ax in fig.axes],
-           "suptitle": None if fig._suptitle is None else fig._suptitle.get_position()}
+        raw = kind_key(fig)
+        if raw is None:
+            return False
+        key = _json_key(raw)
+    tpl = {"axes": [tuple(float(v) for v in ax.get_position(original=False).bounds)
+                    for ax in fig.axes],
+           "suptitle": None if fig._suptitle is None
+           else tuple(float(v) for v in fig._suptitle.get_position())}
     with _lock:
         _TEMPLATES[key] = tpl
+        _write_store(key, tpl)
     return True
 
 
