@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -122,7 +122,8 @@ class RobotParams:
 
     def as_dict(self) -> dict[str, float | str | None]:
         """All fields as a plain dict (JSON-ready)."""
-        return asdict(self)
+        # every field is a number, a str or None: asdict's recursive deep copy is not needed
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def with_(self, **changes: float | str) -> RobotParams:
         """A copy with some fields changed (validated again)."""

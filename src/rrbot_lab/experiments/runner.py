@@ -44,6 +44,8 @@ class RunOutcome:
 
 def _json(v: Any) -> Any:
     """Plain JSON values: arrays to lists, complex to [re, im], NaN/inf to None."""
+    if type(v) is float:  # the most common value first
+        return v if math.isfinite(v) else None
     if isinstance(v, dict):
         return {str(k): _json(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
