@@ -39,8 +39,8 @@ function buildRobot(scene, { ghost = false } = {}) {
       const mat = ghost
         ? new THREE.MeshBasicMaterial({ color: 0x43a047, transparent: true, opacity: 0.22,
                                         depthWrite: false })
-        : new THREE.MeshStandardMaterial({ color: new THREE.Color(r, gr, b), roughness: 0.6,
-                                           metalness: 0.1, transparent: a < 1, opacity: a });
+        : new THREE.MeshLambertMaterial({ color: new THREE.Color(r, gr, b),
+                                          transparent: a < 1, opacity: a });
       const mesh = new THREE.Mesh(geometry(v.geometry), mat);
       applyMatrix(mesh, originMatrix(v.origin));
       g.add(mesh);
@@ -62,7 +62,7 @@ function buildRobot(scene, { ghost = false } = {}) {
       joints[j.name] = { group: motion, axis };
       if (!ghost) { // the joint itself: a small axle along its axis (a marker, not physics)
         const axle = new THREE.Mesh(new THREE.CylinderGeometry(0.035, 0.035, 0.3, 20),
-                                    new THREE.MeshStandardMaterial({ color: 0x90a4ae, metalness: 0.5 }));
+                                    new THREE.MeshLambertMaterial({ color: 0x90a4ae }));
         axle.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), axis);
         axle.name = `${j.name}-axle`;
         frame.add(axle);
@@ -78,10 +78,25 @@ function buildRobot(scene, { ghost = false } = {}) {
   return { root, joints };
 }
 
+// A software rasterizer (SwiftShader, llvmpipe: no GPU) pays for every multisample on the
+// CPU; there antialiasing is off, which cuts the time from a sample to its frame.
+function softwareGL() {
+  try {
+    const gl = document.createElement("canvas").getContext("webgl2")
+      || document.createElement("canvas").getContext("webgl");
+    const ext = gl.getExtension("WEBGL_debug_renderer_info");
+    const name = gl.getParameter(ext ? ext.UNMASKED_RENDERER_WEBGL : gl.RENDERER);
+    gl.getExtension("WEBGL_lose_context")?.loseContext();
+    return /swiftshader|llvmpipe|softpipe|software/i.test(String(name));
+  } catch (e) {
+    return false;
+  }
+}
+
 export class RobotView {
   constructor(container, scene) {
     this.container = container;
-    this.renderer = new THREE.WebGLRenderer({ antialias: true });
+    this.renderer = new THREE.WebGLRenderer({ antialias: !softwareGL() });
     this.renderer.setPixelRatio(window.devicePixelRatio || 1);
     container.appendChild(this.renderer.domElement);
     this.scene = new THREE.Scene();
@@ -100,7 +115,7 @@ export class RobotView {
     this.world.rotation.x = -Math.PI / 2;
     this.scene.add(this.world);
     const ground = new THREE.Mesh(new THREE.PlaneGeometry(8, 8),
-                                  new THREE.MeshStandardMaterial({ color: 0xb0bec5 }));
+                                  new THREE.MeshLambertMaterial({ color: 0xb0bec5 }));
     this.world.add(ground);
     const grid = new THREE.GridHelper(8, 16, 0x78909c, 0x90a4ae);
     grid.rotation.x = Math.PI / 2;
