@@ -8,8 +8,9 @@ from those finished runs, in this one process, several ways in turn:
   (constrained layout triggered by a draw with rendering disabled, then the
   real draw; Pillow's default zlib level 6, RGBA);
 * ``draw once``    — the layout engine run once, then one draw (no disabled draw);
-* ``+ tick memo``  — and each axis's ticks computed once per axes position
-  while the figure renders (artifacts._tick_memo);
+* ``+ tick, text memo`` — and each axis's ticks computed once per axes position
+  and a text's layout once per string, font, rotation and alignment, while the figure
+  renders (artifacts._tick_memo, artifacts._memo_text_layout);
 * ``render_png``   — and the PNG written as RGB at zlib level 3, each figure laid
   out by its own constrained layout (``figures_layout.per_figure_layout``);
 * ``+ fixed layout`` — and a figure of a kind already laid out in this process
@@ -112,7 +113,7 @@ class _null:
 WAYS = {
     "savefig": _savefig,
     "draw once": lambda f: _draw_once(f, memo=False, rgb_level=None),
-    "+ tick memo": lambda f: _draw_once(f, memo=True, rgb_level=None),
+    "+ tick, text memo": lambda f: _draw_once(f, memo=True, rgb_level=None),
     "render_png": lambda f: _per_figure(f),
 }
 #: checked for nothing clipped or overlapping, not for equal pixels (the axes move)
@@ -197,7 +198,7 @@ def main() -> None:
     for way in ways:
         step = (f"   step ×{med[prev] / med[way]:.2f}"
                 if prev and way not in REFERENCE_ONLY else "")
-        print(f"  {way:<14} render+write {med[way]:6.2f} ({medw[way]:.2f})   "
+        print(f"  {way:<17} render+write {med[way]:6.2f} ({medw[way]:.2f})   "
               f"×{med['savefig'] / med[way]:.2f} vs savefig{step}   "
               + (f"PNG {sizes[way] / 1e6:.2f} MB" if way not in REFERENCE_ONLY
                  else "(reference only)"))

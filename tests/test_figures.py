@@ -83,7 +83,23 @@ def _figure_sets(runs):
         "a5-robust": lambda: _pick(figures_for("a5-robust", runs["a5-robust"]),
                                    ("robust_term",)),
         "compare-a5": lambda: figures_tracking.compare_a5(runs),
+        "rotations": _rotations,
     }
+
+
+def _rotations() -> dict:
+    """The same strings at other rotations and alignments (a text's layout depends on them)."""
+    fig, ax = plt.subplots(figsize=(4, 3), constrained_layout=True)
+    ax.plot([0, 1], [0, 1])
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("t [s]")
+    for i, rot in enumerate((0, 30, 90)):
+        ax.text(0.2 + 0.3 * i, 0.7, "t [s]", rotation=rot)
+    for i, ha in enumerate(("left", "center", "right")):
+        ax.text(0.5, 0.1 + 0.15 * i, "t [s]", ha=ha)
+    for i, va in enumerate(("top", "center", "baseline")):
+        ax.text(0.1 + 0.3 * i, 0.4, "t [s]", va=va)
+    return {"rotations": fig}
 
 
 def test_render_png_gives_the_pixels_savefig_gives(real_runs):
@@ -102,7 +118,7 @@ def test_render_png_gives_the_pixels_savefig_gives(real_runs):
             assert diff.size == 0, (f"{group}/{name}: {len(diff)} pixels differ from savefig's, "
                                     f"first at (row, col) {tuple(diff[0])}")
             n += 1
-    assert n == 8  # the sets above
+    assert n == 9  # the sets above
 
 
 def _content(fig) -> dict:

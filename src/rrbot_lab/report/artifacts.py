@@ -15,7 +15,8 @@ measures each step against ``savefig``):
   the layout, then the real one);
 * while a figure renders, an axis's ticks are computed once per axes position
   and view interval instead of a dozen times (tight boxes, label placement,
-  spines and the draw each recompute them: :func:`_tick_memo`);
+  spines and the draw each recompute them: :func:`_tick_memo`), and a text's
+  layout once per string, font, rotation and alignment (:func:`_memo_text_layout`);
 * the PNG is written as RGB (the figures are opaque: the alpha channel is 255
   everywhere, so the decoded pixels are the same) at zlib level
   :data:`PNG_COMPRESS_LEVEL` instead of Pillow's default 6.
@@ -53,7 +54,7 @@ __all__ = ["PNG_COMPRESS_LEVEL", "render_png", "save_figure", "write_experiment_
 #: in about half the time of Pillow's default 6 for files ~5 % larger (bench_figures)
 PNG_COMPRESS_LEVEL = 3
 
-_memo = threading.local()  # .ticks: this thread's memo while it renders, else None
+_memo = threading.local()  # .ticks, .texts: this thread's memos while it renders, else None
 _install_lock = threading.Lock()
 _original_update_ticks = None
 
@@ -72,6 +73,35 @@ def _memo_update_ticks(axis):
     return ticks
 
 
+_original_text_layout = None
+
+
+def _memo_text_layout(text, renderer):
+    """``Text._get_layout``, memoised while this thread is inside :func:`_tick_memo`.
+
+    A text's layout (its box relative to its anchor, the lines and their metrics) does
+    not depend on where it sits: only on its string, font, rotation, alignment, line
+    spacing, math/TeX handling, the dpi and the renderer. Tick labels are measured
+    several times per render (the draw, label placement against every axes sharing the
+    axis, the check of a reused layout) and their strings repeat across axes.
+    """
+    memo = getattr(_memo, "texts", None)
+    if memo is None or text.get_wrap():
+        return _original_text_layout(text, renderer)
+    fp = text.get_fontproperties()
+    key = (type(text), text.get_text(), tuple(fp.get_family()), fp.get_style(),
+           fp.get_variant(), fp.get_weight(), fp.get_stretch(), fp.get_size_in_points(),
+           fp.get_file(), fp.get_math_fontfamily(), text.get_rotation(),
+           text.get_rotation_mode(), text.get_horizontalalignment(),
+           text.get_verticalalignment(), getattr(text, "_multialignment", None),
+           getattr(text, "_linespacing", None), text.get_usetex(),
+           getattr(text, "_parse_math", None), text.get_figure(root=True).dpi, id(renderer))
+    layout = memo.get(key)
+    if layout is None:
+        layout = memo[key] = _original_text_layout(text, renderer)
+    return layout
+
+
 @contextlib.contextmanager
 def _tick_memo() -> Iterator[None]:
     """Within this block (this thread only), ``Axis._update_ticks`` runs once per state.
@@ -88,21 +118,26 @@ def _tick_memo() -> Iterator[None]:
     The first use puts :func:`_memo_update_ticks` in matplotlib's place for good;
     outside such a block, and in every other thread, it calls the original.
     """
-    global _original_update_ticks
+    global _original_update_ticks, _original_text_layout
     from matplotlib.axis import Axis
+    from matplotlib.text import Text
 
     with _install_lock:
         if _original_update_ticks is None and "_update_ticks" in Axis.__dict__:
             _original_update_ticks = Axis.__dict__["_update_ticks"]
             Axis._update_ticks = _memo_update_ticks
+        if _original_text_layout is None and "_get_layout" in Text.__dict__:
+            _original_text_layout = Text.__dict__["_get_layout"]
+            Text._get_layout = _memo_text_layout
     if _original_update_ticks is None or getattr(_memo, "ticks", None) is not None:
         yield  # another matplotlib (nothing to memoise), or already inside a block
         return
     _memo.ticks = {}
+    _memo.texts = {} if _original_text_layout is not None else None
     try:
         yield
     finally:
-        _memo.ticks = None
+        _memo.ticks = _memo.texts = None
 
 
 def render_png(fig: plt.Figure, *, dpi: float = 100,
