@@ -201,8 +201,8 @@ def _states_of(scale: float):
 
 def test_a_figure_whose_labels_do_not_fit_the_reused_layout_gets_its_own():
     """θ in ±0.6° then ±86 000°: tick labels 3 then 7 characters wide, the second figure's
-    left labels would stick out of the reused layout; it is laid out afresh (and its layout
-    is the one reused next)."""
+    left labels would stick out of the reused layout; it is laid out afresh, and the layout
+    reused next fits both."""
     figures_layout.forget()
     narrow = _states_of(0.01)
     render_png(narrow, dpi=DPI)
@@ -212,6 +212,17 @@ def test_a_figure_whose_labels_do_not_fit_the_reused_layout_gets_its_own():
     after = figures_layout.stats()
     assert after["refit"] - before["refit"] == 1
     assert _matplotlib_problems(wide) == []
+    # wide labels in the left column, then in the right one: neither fits the other's
+    # layout; after one refit the kind's layout is the part both share, which fits both
+    figures_layout.forget()
+    left, right = np.array([1500.0, 0.01, 0.01, 0.01]), np.array([0.01, 1500.0, 0.01, 0.01])
+    s0 = figures_layout.stats()
+    for scale in (left, right, left, right):
+        fig = _states_of(scale)
+        render_png(fig, dpi=DPI)
+        assert _matplotlib_problems(fig) == []
+    s1 = figures_layout.stats()
+    assert (s1["refit"] - s0["refit"], s1["reused"] - s0["reused"]) == (1, 2)
     # the reused layout really did not fit: forced onto this figure, something is clipped
     forced = _states_of(1500.0)
     for ax, ref in zip(forced.axes, narrow.axes, strict=True):

@@ -172,9 +172,11 @@ def render_png(fig: plt.Figure, *, dpi: float = 100,
     with _tick_memo():
         engine = fig.get_layout_engine()
         key = figures_layout.apply(fig) if engine is not None and fig.axes else None
+        refit = False
         if key is not None:  # laid out as the last figure of its kind: check it after the draw
             canvas.draw()
-            if figures_layout.layout_problems(fig, canvas.get_renderer()):
+            refit = bool(figures_layout.layout_problems(fig, canvas.get_renderer()))
+            if refit:
                 figures_layout._count("refit")
                 fig.set_layout_engine(engine)  # something would be clipped: lay it out
             else:
@@ -182,7 +184,7 @@ def render_png(fig: plt.Figure, *, dpi: float = 100,
                 engine = None
         if engine is not None and fig.axes:
             engine.execute(fig)
-            if figures_layout.remember(fig):
+            if figures_layout.remember(fig, merge=refit):
                 figures_layout._count("laid_out")
             fig.set_layout_engine("none")
         if key is None or engine is not None:

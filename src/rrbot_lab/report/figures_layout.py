@@ -179,11 +179,21 @@ def apply(fig) -> tuple | None:
     return key
 
 
-def remember(fig, key: str | None = None) -> bool:
+def _intersection(a: tuple, b: tuple) -> tuple:
+    """The part two axes rectangles ``(x0, y0, width, height)`` share (figure fractions)."""
+    x0, y0 = max(a[0], b[0]), max(a[1], b[1])
+    x1, y1 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])
+    return (x0, y0, max(x1 - x0, 0.0), max(y1 - y0, 0.0))
+
+
+def remember(fig, key: str | None = None, *, merge: bool = False) -> bool:
     """Keep ``fig``'s layout (just computed by its engine) as the one its kind reuses.
 
-    Returns whether it was kept (not inside :func:`per_figure_layout`, and a kind
-    whose layout is reused: see :func:`kind_key`).
+    With ``merge`` (``fig`` did not fit its kind's layout), each axes keeps the part
+    of its rectangle that the kind's layout and ``fig``'s share: margins wide enough
+    for both figures' labels, so figures alternating between the two both fit next
+    time (every use is checked anyway). Returns whether it was kept (not inside
+    :func:`per_figure_layout`, and a kind whose layout is reused: see :func:`kind_key`).
     """
     if not _state["on"]:
         return False
@@ -197,6 +207,10 @@ def remember(fig, key: str | None = None) -> bool:
            "suptitle": None if fig._suptitle is None
            else tuple(float(v) for v in fig._suptitle.get_position())}
     with _lock:
+        old = _TEMPLATES.get(key)
+        if merge and old is not None and len(old["axes"]) == len(tpl["axes"]):
+            tpl["axes"] = [_intersection(a, b) for a, b in zip(old["axes"], tpl["axes"],
+                                                                strict=True)]
         _TEMPLATES[key] = tpl
         _write_store(key, tpl)
     return True
