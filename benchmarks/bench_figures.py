@@ -13,8 +13,9 @@ from those finished runs, in this one process, several ways in turn:
   renders (artifacts._tick_memo, artifacts._memo_text_layout);
 * ``render_png``   — and the PNG written as RGB at zlib level 3, each figure laid
   out by its own constrained layout (``figures_layout.per_figure_layout``);
-* ``+ fixed layout`` — and a figure of a kind already laid out in this process
-  reuses that layout (report/figures_layout.py; what the lab does now): the pixels
+* ``+ fixed layout`` — and a figure of a kind already laid out (in this process,
+  or in an earlier one: the layouts kept in the model cache) reuses that layout
+  (report/figures_layout.py; what the lab does now): the pixels
   differ from savefig's (the axes sit where the first figure of the kind put
   them), so instead every figure is checked to have nothing clipped or
   overlapping (``figures_layout.layout_problems``), and how many reused a layout is printed;
