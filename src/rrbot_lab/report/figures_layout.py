@@ -7,14 +7,16 @@ panels, the same figure size, labels, titles and legends, only other data (so
 other tick labels). :func:`apply` looks a figure's *kind* up (:func:`kind_key`:
 figure size and dpi, every axes' cell in its grid, which titles and labels it
 has, its scales, the figure's suptitle and outside legends) and, if a figure of
-that kind was laid out before in this process, puts the axes (and the
-suptitle) where that layout put them instead of running the layout engine.
+that kind was laid out before (in this process or an earlier one, see below),
+puts the axes (and the suptitle) where that layout put them instead of running
+the layout engine.
 
-The reused layout is checked after the draw (:func:`layout_problems`): every axes' tight
-box (tick labels, labels, title, legend) and every figure-level text inside
-the figure, and no two of them overlapping. A figure that fails (wider tick
-labels than the first of its kind, say) is laid out by constrained layout
-after all and drawn again, and its layout becomes the one its kind reuses.
+The reused layout is checked after the draw (:func:`layout_problems`): every
+axes' tight box (tick labels, labels, title, legend) and every figure-level
+text inside the figure, and no two of them overlapping. A figure that fails
+(wider tick labels than the first of its kind, say) is laid out by constrained
+layout after all and drawn again, and its kind keeps the part of each axes'
+rectangle the two layouts share (room for both figures' labels).
 So nothing is clipped or overlaps, which ``tests/test_figures.py`` checks on
 real figures, and data are drawn as they were (same axes, limits, ticks).
 
@@ -37,10 +39,11 @@ __all__ = ["apply", "forget", "kind_key", "layout_problems", "per_figure_layout"
 
 #: kind (its key as JSON) -> {"axes": [position bounds (figure fraction)],
 #: "suptitle": (x, y) or None}
-_TEMPLATES: dict[tuple, dict] = {}
+_TEMPLATES: dict[str, dict] = {}
 _lock = threading.Lock()
 _state = {"on": True, "read": False}
-#: reused / laid out afresh / reused, failed the check and laid out afresh (this process)
+#: this process's figures: reused a layout / laid out by their engine and kept (the first
+#: of a kind, or after failing the check) / of those, after failing the check
 _stats = {"reused": 0, "laid_out": 0, "refit": 0}
 #: pixels two boxes may share, or a box may stick out of the figure, before it counts
 TOLERANCE_PX = 0.5
@@ -154,15 +157,19 @@ def kind_key(fig) -> tuple | None:
             tuple(axes), None if sup is None else _text_key(sup), legends)
 
 
-def apply(fig) -> tuple | None:
+def apply(fig) -> str | None:
     """Lay ``fig`` out as the last figure of its kind was, and switch its layout engine off.
 
-    Returns the kind's key if a layout was reused (check it with :func:`layout_problems`
-    after the draw), ``None`` if ``fig`` must be laid out by its own engine.
+    Returns the kind's key (as JSON) if a layout was reused (check it with
+    :func:`layout_problems` after the draw), ``None`` if ``fig`` must be laid out by
+    its own engine.
     """
     if not _state["on"]:
         return None
-    key = kind_key(fig)
+    try:
+        key = kind_key(fig)
+    except AttributeError:  # another matplotlib's internals: every figure gets its own layout
+        return None
     if key is None:
         return None
     key = _json_key(key)
@@ -172,7 +179,8 @@ def apply(fig) -> tuple | None:
     if tpl is None or len(tpl["axes"]) != len(fig.axes):
         return None
     for ax, bounds in zip(fig.axes, tpl["axes"], strict=True):
-        ax._set_position(bounds, which="both")  # what constrained layout itself calls
+        ax.set_position(bounds, which="both")
+        ax.set_in_layout(True)  # set_position takes it out of the layout (as a fallback needs)
     if tpl["suptitle"] is not None and fig._suptitle is not None:
         fig._suptitle.set_position(tpl["suptitle"])
     fig.set_layout_engine("none")
@@ -198,7 +206,10 @@ def remember(fig, key: str | None = None, *, merge: bool = False) -> bool:
     if not _state["on"]:
         return False
     if key is None:
-        raw = kind_key(fig)
+        try:
+            raw = kind_key(fig)
+        except AttributeError:
+            return False
         if raw is None:
             return False
         key = _json_key(raw)
@@ -260,6 +271,18 @@ def layout_problems(fig, renderer=None) -> list[str]:
     Every axes' tight box (ticks, tick labels, axis labels, title, legend), the
     suptitle and every figure legend must lie inside the figure, and no two of
     them may overlap (by more than :data:`TOLERANCE_PX`).
+
+    Parameters
+    ----------
+    fig : Figure
+        A figure that has been drawn.
+    renderer : RendererBase, optional
+        The renderer it was drawn with (default: its canvas's).
+
+    Returns
+    -------
+    list of str
+        One line per problem ("axes 1 overlaps axes 0", "suptitle outside the figure").
     """
     if renderer is None:
         renderer = fig.canvas.get_renderer()
