@@ -158,6 +158,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     exp = get(args.experiment)  # a wrong id or option is reported before anything heavy loads
     options = _options_from_args(args, exp)
     timing, x0, case = _run_setup(args, args.backend)
+    worker = None
+    if not args.no_figures:  # forked before anything heavy: it readies matplotlib meanwhile
+        from .report.figure_worker import FigureWorker
+
+        worker = FigureWorker.start()
+    try:
+        return _run_and_write(args, exp, options, timing, x0, case, worker)
+    finally:
+        if worker is not None:
+            worker.close()
+
+
+def _run_and_write(args: argparse.Namespace, exp, options: dict, timing, x0, case,
+                   worker) -> int:
+    """cmd_run's run, files and summary (figures by ``worker`` when there is one)."""
     from .experiments.runner import run_experiment
 
     update, close = _progress_bar(f"{exp.id} [{args.backend}]",
@@ -185,7 +200,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             outcome.report["artifacts"].extend(str(p) for p in paths)
         except VideoUnavailable as exc:
             print(f"rrbot: video skipped: {exc}", file=sys.stderr)
-    write_run(outcome, folder, figures=not args.no_figures)
+    write_run(outcome, folder, figures=not args.no_figures, worker=worker)
     rep = outcome.report
     fault = rep["status"] if rep["status"].startswith("controller ") else None
     if fault:

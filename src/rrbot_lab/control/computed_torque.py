@@ -40,7 +40,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..model.numeric import RobotModel
 from ..params import RobotParams, get_params
@@ -200,6 +199,8 @@ def lyapunov_P(A_cl: np.ndarray, Q) -> np.ndarray:
         raise TrackingDesignError(f"Q must be {n}x{n} (or {n} diagonal entries) and finite")
     if not np.allclose(Qm, Qm.T) or np.min(np.linalg.eigvalsh(0.5 * (Qm + Qm.T))) <= 0:
         raise TrackingDesignError("Q must be symmetric positive definite (e.g. 1,1,1,1)")
+    import scipy.linalg as sla  # here: drawing a tracking figure needs no SciPy
+
     P = sla.solve_continuous_lyapunov(A_cl.T, -Qm)
     return 0.5 * (P + P.T)
 

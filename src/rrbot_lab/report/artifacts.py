@@ -222,21 +222,33 @@ def write_json(obj: dict, path: str | Path) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2) + "\n")
 
 
-def write_run(outcome: RunOutcome, folder: str | Path, *, figures: bool = True) -> list[Path]:
+def draw_run_figures(outcome: RunOutcome, folder: str | Path) -> list[Path]:
+    """Draw one run's figures into ``<folder>/<backend>-<name>.png``; the paths written."""
+    from .figures import figures_for
+
+    out = Path(folder)
+    backend = outcome.report["backend"]
+    return [save_figure(fig, out / f"{backend}-{name}.png")
+            for name, fig in figures_for(outcome.experiment.id, {backend: outcome}).items()]
+
+
+def write_run(outcome: RunOutcome, folder: str | Path, *, figures: bool = True,
+              worker=None) -> list[Path]:
     """Write ``<folder>/<backend>.csv``, ``.json`` and, if asked, its figures.
 
     ``folder`` is the run's own folder (``<out>/<experiment>``, or below it for a
-    user's controller). Returns the paths written; they are also listed in
-    ``outcome.report['artifacts']``.
+    user's controller). ``worker``, a :class:`~rrbot_lab.report.figure_worker.FigureWorker`,
+    draws the figures in its process when it can (the same figures). Returns the
+    paths written; they are also listed in ``outcome.report['artifacts']``.
     """
     out = Path(folder)
     backend = outcome.report["backend"]
     paths = [outcome.result.to_csv(out / f"{backend}.csv")]
     if figures:
-        from .figures import figures_for
-
-        for name, fig in figures_for(outcome.experiment.id, {backend: outcome}).items():
-            paths.append(save_figure(fig, out / f"{backend}-{name}.png"))
+        drawn = worker.draw(outcome, out) if worker is not None else None
+        paths.extend(drawn if drawn is not None else draw_run_figures(outcome, out))
+    elif worker is not None:
+        worker.close()
     outcome.report["artifacts"].extend(str(p) for p in paths)
     json_path = out / f"{backend}.json"
     outcome.report["artifacts"].append(str(json_path))

@@ -63,6 +63,17 @@ def _load() -> None:
     _loaded = True
 
 
+def prepare() -> None:
+    """Import everything :func:`figures_for` and the PNG writer use (a process that will
+    draw later gets it ready while another does the run)."""
+    _load()
+    import PIL.Image  # noqa: F401 - the PNG writer's
+
+    from . import figures_layout
+
+    figures_layout.store_path()
+
+
 def style(backend: str) -> dict:
     """Line style of a backend (color, linestyle, width, label)."""
     return BACKEND_STYLE.get(backend, {"color": "k", "ls": "-", "lw": 1.0, "label": backend})
