@@ -295,8 +295,13 @@ def simulate_ros(
         # after; its clean ROS shutdown is not worth waiting for: the graph is private)
         while node.poll() is None and not traj.exists():
             if time.monotonic() > deadline:
-                raise RosBackendError(f"the ros run did not finish within {allowed:.0f} s of "
-                                      "wall time (simulator or controller stalled)")
+                # where it stood and the last words of each process: a stall is diagnosable
+                last = [f"{who}: {lines[-1].strip()}" for who, lines in
+                        (("simulator", err_lines), ("controller", ctrl_err)) if lines]
+                raise RosBackendError(
+                    f"the ros run did not finish within {allowed:.0f} s of wall time "
+                    f"(simulator or controller stalled at sim t={state['t']:.3f} s"
+                    + (f"; {'; '.join(last)}" if last else "") + ")")
             if ctrl.poll() is not None and ctrl.returncode != 0:
                 break  # the controller gave up (diverged, failed): stop the simulator
             if progress is not None and state["t"] > reported:
