@@ -37,6 +37,7 @@ from pathlib import Path
 import pytest
 
 import rrbot_lab
+from proc_support import procs_with
 from rrbot_lab.errors import OptionError
 from rrbot_lab.grade.cases import GradeSettings
 from rrbot_lab.grade.grader import GradeOptions, grade
@@ -97,20 +98,6 @@ def need_root_sandbox() -> None:
     if REQUIRE:
         pytest.fail("RRBOT_REQUIRE_SANDBOX=1 but not running as root")
     pytest.skip("needs the root sandbox (hidden paths, no network, another uid): not root")
-
-
-def procs_with(marker: str) -> list[int]:
-    """Pids of live processes whose command line contains ``marker``."""
-    found = []
-    for pid in os.listdir("/proc"):
-        if pid.isdigit():
-            try:
-                with open(f"/proc/{pid}/cmdline", "rb") as fh:
-                    if marker.encode() in fh.read():
-                        found.append(int(pid))
-            except OSError:
-                pass
-    return found
 
 
 def hidden_text_ok(text: str) -> bool:

@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 
 import rrbot_lab
+from proc_support import procs_with
 from rrbot_lab.errors import OptionError, SandboxError
 from rrbot_lab.sandbox import FULL_ISOLATION, Limits, SandboxResult, run_isolated
 
@@ -40,20 +41,6 @@ _PRELUDE = ("import json, os, sys\n"
 def child(code: str, *args: str) -> list[str]:
     """argv of a Python child running ``code`` (``result(x)`` writes its JSON result)."""
     return [PY, "-c", _PRELUDE + textwrap.dedent(code), *args]
-
-
-def procs_with(marker: str) -> list[int]:
-    """Pids of live processes whose command line contains ``marker``."""
-    found = []
-    for pid in os.listdir("/proc"):
-        if pid.isdigit():
-            try:
-                with open(f"/proc/{pid}/cmdline", "rb") as fh:
-                    if marker.encode() in fh.read():
-                        found.append(int(pid))
-            except OSError:
-                pass
-    return found
 
 
 def gone(marker: str, within: float = 2.0) -> bool:

@@ -69,10 +69,6 @@ def prepare() -> None:
     _load()
     import PIL.Image  # noqa: F401 - the PNG writer's
 
-    from . import figures_layout
-
-    figures_layout.store_path()
-
 
 def style(backend: str) -> dict:
     """Line style of a backend (color, linestyle, width, label)."""
